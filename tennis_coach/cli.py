@@ -1,0 +1,105 @@
+"""Command-line interface: `tennis-coach demo | pose | simulate ...`.
+
+Stage modules are imported inside each command so that `tennis-coach --help` starts fast
+(no mediapipe, torch or matplotlib at start-up). Every user-facing failure is one line on stderr
+and exit code 2; `--debug` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tennis_coach.errors import InputError
+
+EXIT_INPUT_ERROR = 2
+
+
+def _add_pose_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--start", type=int, default=0, help="first frame to process (default 0)")
+    parser.add_argument("--end", type=int, default=None, help="frame to stop before (default: last)")
+    parser.add_argument("--cutoff-hz", type=float, default=None,
+                        help="Butterworth low-pass cutoff for keypoints (default from config, 6 Hz)")
+    hand = parser.add_mutually_exclusive_group()
+    hand.add_argument("--left-handed", dest="handedness", action="store_const", const="left")
+    hand.add_argument("--right-handed", dest="handedness", action="store_const", const="right")
+    parser.set_defaults(handedness="auto")
+    parser.add_argument("--no-crop", action="store_true",
+                        help="run the pose model on full frames instead of the player crop")
+    parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
+    parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tennis-coach",
+        description="Tennis stroke analysis from video: skeleton, joint angles, correction.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="render a synthetic stroke clip and run the pipeline on it")
+    demo.add_argument("-o", "--outdir", type=Path, default=Path("demo_out"))
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    pose = sub.add_parser("pose", help="video or keypoint file -> keypoints, joint angles, plot")
+    pose.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")
+    pose.add_argument("-o", "--outdir", type=Path, required=True)
+    _add_pose_options(pose)
+
+    sim = sub.add_parser("simulate", help="reproduce the paper's tracking-model figures")
+    sim.add_argument("--figure", choices=["2", "3", "4", "8", "9", "10", "all"], default="all")
+    sim.add_argument("-o", "--outdir", type=Path, required=True)
+    sim.add_argument("--config", type=Path, default=None, help="TOML file of model parameters")
+    return parser
+
+
+def _cmd_demo(args: argparse.Namespace) -> None:
+    from tennis_coach.pipeline import run_demo
+
+    run_demo(args.outdir, progress=not args.quiet)
+
+
+def _cmd_pose(args: argparse.Namespace) -> None:
+    from tennis_coach.pipeline import PoseOptions, run_pose_command
+
+    options = PoseOptions.from_config(
+        args.config,
+        start_frame=args.start,
+        end_frame=args.end,
+        cutoff_hz=args.cutoff_hz,
+        handedness=args.handedness,
+        use_crop=not args.no_crop,
+    )
+    run_pose_command(args.clip, args.outdir, options, write_video=args.video,
+                     progress=not args.quiet)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> None:
+    from tennis_coach.control.figures import run_figures
+
+    run_figures(args.figure, args.outdir, args.config)
+
+
+COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    try:
+        COMMANDS[args.command](args)
+    except InputError as error:
+        if args.debug:
+            raise
+        print(f"tennis-coach: error: {error}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:
+        print("tennis-coach: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
