@@ -1,0 +1,267 @@
+"""Kinematics stage: clean a skeleton sequence, then 2D joint and segment angles and velocities.
+
+Cleaning, per joint coordinate, in this order (Sports2D's practice):
+1. keypoints below `min_confidence` are treated as missing;
+2. outliers are rejected with a Hampel filter (a sample further than `hampel_sigma` scaled MADs
+   from the median of its `hampel_window` neighbours is replaced by that median);
+3. gaps of at most `max_gap_frames` are filled by linear interpolation; longer gaps stay NaN and
+   are reported in `CleaningReport.long_gaps`;
+4. a zero-phase Butterworth low-pass (`filter_order`, `cutoff_hz`; scipy's `filtfilt`) on each
+   run of valid samples long enough for it.
+
+Angles (degrees; image y points down, angles are computed with y up). Joint angles are 0 when
+the limb is straight, as in Sports2D:
+- `<side>_elbow_deg`: 180 - angle(wrist, elbow, shoulder); 0 = arm straight, 90 = right angle.
+- `<side>_knee_deg`: 180 - angle(ankle, knee, hip); 0 = leg straight.
+- `<side>_wrist_deg`: 180 - angle(index finger, wrist, elbow); 0 = hand in line with forearm.
+- `<side>_shoulder_deg`: angle between the upper arm (shoulder -> elbow) and the trunk pointing
+  down (neck -> pelvis); 0 = arm hanging along the trunk, 90 = arm horizontal, 180 = arm up.
+- `<side>_hip_deg`: angle between the thigh (hip -> knee) and the trunk pointing down; 0 = thigh
+  in line with the trunk, larger = more hip flexion (or extension: 2D angles carry no sign here).
+- `<side>_ankle_deg`: angle between the shank (knee -> ankle) and the foot (heel -> toe) minus
+  90; 0 = foot perpendicular to the shank.
+Segment angles are signed, counter-clockwise from the image's horizontal, and unwrapped over time
+so they never jump by 360 deg:
+- `trunk_inclination_deg`: pelvis -> neck from the vertical; positive = leaning to image right.
+- `shoulder_line_deg`, `hip_line_deg`: left -> right shoulder (hip) from the horizontal; their
+  change over a stroke follows the shoulder and hip turn.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.ndimage import median_filter
+from scipy.signal import butter, filtfilt
+
+from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints
+from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
+
+SIDES = ("right", "left")
+
+
+@dataclass(frozen=True)
+class KinematicsConfig:
+    """Cleaning and filtering parameters (defaults follow Sports2D)."""
+
+    min_confidence: float = 0.3
+    hampel_window: int = 7
+    hampel_sigma: float = 3.0
+    hampel_min_jump: float = 0.1  # an outlier is also this many torso lengths off the median
+    max_gap_frames: int = 10
+    cutoff_hz: float = 6.0
+    filter_order: int = 4
+
+
+@dataclass(frozen=True)
+class CleaningReport:
+    """What cleaning did: outliers removed, gaps filled, and gaps too long to fill."""
+
+    n_outliers: int = 0
+    n_filled: int = 0
+    long_gaps: list[tuple[str, int, int]] = field(default_factory=list)  # (joint, start, stop)
+    filtered: bool = False
+
+    def summary(self) -> str:
+        text = f"{self.n_outliers} outliers rejected, {self.n_filled} samples interpolated"
+        if self.long_gaps:
+            text += f", {len(self.long_gaps)} gaps too long to fill"
+        return text + ("" if self.filtered else ", not low-pass filtered (too short)")
+
+
+def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfig()
+          ) -> tuple[SkeletonSequence, CleaningReport]:
+    """Reject outliers, fill short gaps and low-pass every joint trajectory."""
+    points = sequence.points.copy()
+    missing = ~(points[..., 2] >= config.min_confidence) | ~np.isfinite(points[..., :2]).all(-1)
+    points[missing, :2] = np.nan
+    n_outliers = n_filled = 0
+    long_gaps: list[tuple[str, int, int]] = []
+    filtered = False
+    min_jump = config.hampel_min_jump * np.nan_to_num(sequence.torso_length(), nan=0.0)
+    for j, name in enumerate(sequence.joint_names):
+        for axis in (0, 1):
+            track, outliers = hampel(points[:, j, axis], config.hampel_window,
+                                     config.hampel_sigma, min_jump)
+            n_outliers += int(outliers.sum())
+            track, filled, gaps = fill_gaps(track, config.max_gap_frames)
+            n_filled += int(filled.sum())
+            if axis == 0:
+                long_gaps += [(name, start, stop) for start, stop in gaps]
+            track, did_filter = lowpass(track, sequence.fps, config.cutoff_hz, config.filter_order)
+            filtered |= did_filter
+            points[:, j, axis] = track
+    points[..., 2] = np.where(np.isfinite(points[..., 0]), np.maximum(points[..., 2], 0), 0)
+    report = CleaningReport(n_outliers, n_filled // 2, long_gaps, filtered)
+    return sequence.replace(points=points), report
+
+
+def hampel(track: np.ndarray, window: int, n_sigma: float, min_jump: float = 0.0
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Replace samples more than n_sigma scaled MADs and `min_jump` from their moving median.
+
+    Returns the track and the outlier mask. `min_jump` keeps a smooth track, whose MAD is
+    near zero, from having its every sample flagged.
+    """
+    valid = np.isfinite(track)
+    if valid.sum() < window:
+        return track.copy(), np.zeros_like(valid)
+    values = track[valid]
+    median = median_filter(values, size=window, mode="nearest")
+    mad = 1.4826 * median_filter(np.abs(values - median), size=window, mode="nearest")
+    is_outlier = np.abs(values - median) > np.maximum(n_sigma * mad, max(min_jump, 1e-9))
+    values = np.where(is_outlier, median, values)
+    out = track.copy()
+    out[valid] = values
+    outliers = np.zeros_like(valid)
+    outliers[np.flatnonzero(valid)[is_outlier]] = True
+    return out, outliers
+
+
+def fill_gaps(track: np.ndarray, max_gap: int
+              ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
+    """Linear interpolation over interior gaps of at most `max_gap` samples.
+
+    Returns the track, a mask of filled samples, and the (start, stop) of gaps left unfilled
+    (interior gaps that were too long, and missing samples at either end).
+    """
+    out = track.copy()
+    filled = np.zeros(track.shape, dtype=bool)
+    valid_idx = np.flatnonzero(np.isfinite(track))
+    unfilled: list[tuple[int, int]] = []
+    if valid_idx.size == 0:
+        return out, filled, ([(0, len(track))] if len(track) else [])
+    for start, stop in _nan_runs(track):
+        interior = start > 0 and stop < len(track)
+        if interior and stop - start <= max_gap:
+            out[start:stop] = np.interp(np.arange(start, stop), valid_idx, track[valid_idx])
+            filled[start:stop] = True
+        else:
+            unfilled.append((start, stop))
+    return out, filled, unfilled
+
+
+def lowpass(track: np.ndarray, fps: float, cutoff_hz: float, order: int
+            ) -> tuple[np.ndarray, bool]:
+    """Zero-phase Butterworth on each valid run long enough for filtfilt; returns (track, ran)."""
+    if cutoff_hz <= 0 or cutoff_hz >= fps / 2:
+        return track, False
+    b, a = butter(order, cutoff_hz / (fps / 2))
+    min_length = 3 * max(len(a), len(b)) + 1
+    out = track.copy()
+    ran = False
+    for start, stop in _valid_runs(track):
+        if stop - start >= min_length:
+            out[start:stop] = filtfilt(b, a, track[start:stop])
+            ran = True
+    return out, ran
+
+
+def _nan_runs(track: np.ndarray) -> list[tuple[int, int]]:
+    return _runs(~np.isfinite(track))
+
+
+def _valid_runs(track: np.ndarray) -> list[tuple[int, int]]:
+    return _runs(np.isfinite(track))
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of True values."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+# ----- angles ----------------------------------------------------------------------------------
+def _vec(xy: np.ndarray, a: str, b: str) -> np.ndarray:
+    """(T, 2) vector from joint a to joint b, with y pointing up."""
+    v = xy[:, JOINT_INDEX[b]] - xy[:, JOINT_INDEX[a]]
+    return v * np.array([1.0, -1.0])
+
+
+def _between_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unsigned angle between two vector series, 0..180 deg."""
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    dot = (u * v).sum(axis=1)
+    return np.degrees(np.abs(np.arctan2(cross, dot)))
+
+
+def _direction_deg(v: np.ndarray) -> np.ndarray:
+    """Counter-clockwise angle of a vector series from the +x axis, unwrapped over time."""
+    angle = np.arctan2(v[:, 1], v[:, 0])
+    valid = np.isfinite(angle)
+    if valid.any():
+        angle[valid] = np.unwrap(angle[valid])
+    return np.degrees(angle)
+
+
+def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
+    """All angles of the module docstring, one column each, with `time_s`; NaN where unknown."""
+    xy = sequence.xy
+    trunk_down = _vec(xy, "neck", "pelvis")
+    columns: dict[str, np.ndarray] = {"time_s": sequence.time_s}
+    for side in SIDES:
+        def seg(a: str, b: str) -> np.ndarray:
+            return _vec(xy, f"{side}_{a}", f"{side}_{b}")
+        columns[f"{side}_elbow_deg"] = 180 - _between_deg(seg("elbow", "wrist"), seg("elbow", "shoulder"))
+        columns[f"{side}_knee_deg"] = 180 - _between_deg(seg("knee", "ankle"), seg("knee", "hip"))
+        columns[f"{side}_wrist_deg"] = 180 - _between_deg(seg("wrist", "index"), seg("wrist", "elbow"))
+        columns[f"{side}_shoulder_deg"] = _between_deg(seg("shoulder", "elbow"), trunk_down)
+        columns[f"{side}_hip_deg"] = _between_deg(seg("hip", "knee"), trunk_down)
+        columns[f"{side}_ankle_deg"] = _between_deg(seg("knee", "ankle"), seg("heel", "foot_index")) - 90
+    trunk_up = -trunk_down
+    columns["trunk_inclination_deg"] = np.degrees(np.arctan2(trunk_up[:, 0], trunk_up[:, 1]))
+    columns["shoulder_line_deg"] = _direction_deg(_vec(xy, "left_shoulder", "right_shoulder"))
+    columns["hip_line_deg"] = _direction_deg(_vec(xy, "left_hip", "right_hip"))
+    return pd.DataFrame(columns)
+
+
+def angular_velocities(angles: pd.DataFrame, fps: float) -> pd.DataFrame:
+    """d(angle)/dt in deg/s for every `*_deg` column (columns renamed `*_deg_per_s`)."""
+    out = {"time_s": angles["time_s"].to_numpy()}
+    for column in angles.columns:
+        if column.endswith("_deg"):
+            values = angles[column].to_numpy(float)
+            out[column.replace("_deg", "_deg_per_s")] = (
+                np.gradient(values, 1.0 / fps) if len(values) > 1 else np.zeros_like(values))
+    return pd.DataFrame(out)
+
+
+# ----- handedness ------------------------------------------------------------------------------
+def wrist_speeds(sequence: SkeletonSequence) -> dict[str, np.ndarray]:
+    """Per side, (T,) wrist speed relative to the pelvis, in torso lengths per second."""
+    scale = sequence.torso_length()
+    pelvis = sequence.joint_xy("pelvis")
+    speeds = {}
+    for side in SIDES:
+        rel = (sequence.joint_xy(f"{side}_wrist") - pelvis) / scale
+        speeds[side] = (np.linalg.norm(np.gradient(rel, 1.0 / sequence.fps, axis=0), axis=1)
+                        if sequence.n_frames > 1 else np.zeros(sequence.n_frames))
+    return speeds
+
+
+def detect_handedness(sequence: SkeletonSequence) -> str:
+    """'right' or 'left': the side whose wrist moves fastest relative to the body."""
+    speeds = wrist_speeds(sequence)
+    peak = {side: np.nanpercentile(s, 95) if np.isfinite(s).any() else 0.0
+            for side, s in speeds.items()}
+    return "left" if peak["left"] > peak["right"] else "right"
+
+
+def mirror(sequence: SkeletonSequence) -> SkeletonSequence:
+    """Mirror left-right: flip x about the image centre and swap left/right joint names."""
+    width = float(sequence.image_size[0]) if sequence.image_size else 1.0
+    order = [sequence.joint_names.index(MIRROR_PAIRS.get(n, n)) for n in sequence.joint_names]
+    points = sequence.points[:, order].copy()
+    points[..., 0] = width - points[..., 0]
+    return sequence.replace(points=add_derived_joints(points))
+
+
+def to_right_handed(sequence: SkeletonSequence, handedness: str = "auto"
+                    ) -> tuple[SkeletonSequence, str]:
+    """Mirror a left-handed player so the hitting arm is always `right_*`; returns the side used."""
+    side = detect_handedness(sequence) if handedness == "auto" else handedness
+    if side not in SIDES:
+        raise ValueError(f"handedness must be 'auto', 'right' or 'left', got {handedness!r}")
+    return (mirror(sequence) if side == "left" else sequence), side

@@ -1,0 +1,327 @@
+"""`SkeletonSequence`: the exchange type between stages, and readers for other tools' keypoints.
+
+A sequence holds `points`, shape (T, J, 3): x and y in pixels (or normalised units when the source
+gives no image size) and a confidence in [0, 1], for T frames and the J joints of
+`tennis_coach.pose.skeleton.CANONICAL_JOINTS`. A joint a source does not have, or did not see in
+a frame, is NaN in x and y and 0 in confidence. Every reader maps its source onto the canonical
+joints, so later stages never depend on which pose tool produced the data.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from tennis_coach.errors import InputError
+from tennis_coach.pose.skeleton import (
+    BLAZEPOSE_LANDMARKS,
+    CANONICAL_JOINTS,
+    COCO17_JOINTS,
+    JOINT_INDEX,
+)
+
+FILE_FORMAT = "tennis_coach.skeleton/1"
+DEFAULT_KEYPOINT_FPS = 30.0
+
+
+@dataclass(frozen=True)
+class SkeletonSequence:
+    """T frames x J canonical joints x (x, y, confidence), with the frame rate and image size."""
+
+    points: np.ndarray
+    fps: float
+    image_size: tuple[int, int] | None = None  # (width, height) in pixels; None = normalised
+    frame_index: np.ndarray | None = None  # (T,) source frame numbers; None = 0..T-1
+    source: str = ""
+    joint_names: tuple[str, ...] = field(default=CANONICAL_JOINTS)
+
+    def __post_init__(self) -> None:
+        points = np.asarray(self.points, dtype=float)
+        if points.ndim != 3 or points.shape[2] != 3:
+            raise ValueError(f"points must have shape (T, J, 3), got {points.shape}")
+        if points.shape[1] != len(self.joint_names):
+            raise ValueError(f"{points.shape[1]} joints in points, {len(self.joint_names)} names")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise ValueError(f"fps must be positive, got {self.fps}")
+        frame_index = (np.arange(len(points)) if self.frame_index is None
+                       else np.asarray(self.frame_index, dtype=int))
+        if frame_index.shape != (len(points),):
+            raise ValueError("frame_index must have one entry per frame")
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "frame_index", frame_index)
+
+    # ----- views -------------------------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def xy(self) -> np.ndarray:
+        """(T, J, 2) joint positions."""
+        return self.points[..., :2]
+
+    @property
+    def confidence(self) -> np.ndarray:
+        """(T, J) per-joint confidence in [0, 1]."""
+        return self.points[..., 2]
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(T,) time of each frame in seconds, from the source frame numbers."""
+        return self.frame_index / self.fps
+
+    def joint_xy(self, name: str) -> np.ndarray:
+        """(T, 2) positions of one joint."""
+        return self.xy[:, self.joint_names.index(name)]
+
+    def detected(self, min_confidence: float = 0.0) -> np.ndarray:
+        """(T,) True where the frame has a skeleton (shoulders and hips present)."""
+        core = [self.joint_names.index(n) for n in
+                ("left_shoulder", "right_shoulder", "left_hip", "right_hip")]
+        ok = np.isfinite(self.xy[:, core]).all(axis=(1, 2))
+        return ok & (self.confidence[:, core].min(axis=1) > min_confidence)
+
+    def torso_length(self) -> float:
+        """Median neck-to-pelvis distance over the frames (the body-size unit)."""
+        length = np.linalg.norm(self.joint_xy("neck") - self.joint_xy("pelvis"), axis=1)
+        finite = length[np.isfinite(length)]
+        return float(np.median(finite)) if finite.size else float("nan")
+
+    def replace(self, **changes: Any) -> "SkeletonSequence":
+        values = {name: getattr(self, name) for name in
+                  ("points", "fps", "image_size", "frame_index", "source", "joint_names")}
+        values.update(changes)
+        return SkeletonSequence(**values)
+
+    def slice_frames(self, start: int, stop: int) -> "SkeletonSequence":
+        """Frames [start, stop) by position in this sequence."""
+        return self.replace(points=self.points[start:stop], frame_index=self.frame_index[start:stop])
+
+    # ----- constructors --------------------------------------------------------------------------
+    @classmethod
+    def from_joint_arrays(cls, xy: np.ndarray, confidence: np.ndarray | None,
+                          source_joints: tuple[str, ...], fps: float, **kwargs: Any
+                          ) -> "SkeletonSequence":
+        """Map (T, K, 2) positions of named source joints onto the canonical skeleton."""
+        xy = np.asarray(xy, dtype=float)
+        n_frames = xy.shape[0]
+        if confidence is None:
+            confidence = np.isfinite(xy).all(axis=2).astype(float)
+        points = np.full((n_frames, len(CANONICAL_JOINTS), 3), np.nan)
+        points[..., 2] = 0.0
+        for k, name in enumerate(source_joints):
+            j = JOINT_INDEX.get(name)
+            if j is not None:
+                points[:, j, :2] = xy[:, k]
+                points[:, j, 2] = np.where(np.isfinite(xy[:, k]).all(axis=1), confidence[:, k], 0)
+        return cls(points=add_derived_joints(points), fps=fps, **kwargs)
+
+    @classmethod
+    def from_mediapipe_json(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
+                            image_size: tuple[int, int] | None = None) -> "SkeletonSequence":
+        """MediaPipe Pose JSON: {"landmarks_data": [{"frame", "landmarks": [{x, y, visibility}]}]}.
+
+        x and y are normalised to the image; they are scaled to pixels when `image_size` is given.
+        """
+        data = _read_json(path)
+        try:
+            frames = data["landmarks_data"]
+            frame_numbers = np.array([int(f["frame"]) for f in frames])
+            xyv = np.full((len(frames), len(BLAZEPOSE_LANDMARKS), 3), np.nan)
+            for i, frame in enumerate(frames):
+                marks = frame["landmarks"]
+                if marks:
+                    xyv[i, :len(marks)] = [[m["x"], m["y"], m.get("visibility", 1.0)]
+                                           for m in marks[:len(BLAZEPOSE_LANDMARKS)]]
+        except (KeyError, TypeError, ValueError) as error:
+            raise InputError(path, f"not a MediaPipe landmarks JSON ({error!r})") from None
+        xy = _scale(xyv[..., :2], image_size)
+        conf = np.nan_to_num(xyv[..., 2], nan=0.0)
+        return cls.from_joint_arrays(xy, conf, BLAZEPOSE_LANDMARKS, fps, image_size=image_size,
+                                     frame_index=frame_numbers - frame_numbers.min(),
+                                     source=str(path))
+
+    @classmethod
+    def from_coco_json(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
+                       image_size: tuple[int, int] | None = None) -> "SkeletonSequence":
+        """COCO-style results as AlphaPose writes them: [{"image_id", "keypoints": [x, y, s]*17}].
+
+        With several people in one image, the highest-scoring one is kept.
+        """
+        data = _read_json(path)
+        try:
+            best: dict[int, tuple[float, list[float]]] = {}
+            for det in data:
+                frame = _frame_number(det["image_id"])
+                score = float(det.get("score", 1.0))
+                if frame not in best or score > best[frame][0]:
+                    best[frame] = (score, det["keypoints"])
+            frames = sorted(best)
+            kp = np.array([best[f][1] for f in frames], dtype=float).reshape(len(frames), 17, 3)
+        except (KeyError, TypeError, ValueError) as error:
+            raise InputError(path, f"not a COCO keypoint results JSON ({error!r})") from None
+        if not frames:
+            raise InputError(path, "no detections in the keypoint file")
+        return cls.from_joint_arrays(kp[..., :2], np.clip(kp[..., 2], 0, 1), COCO17_JOINTS, fps,
+                                     image_size=image_size, frame_index=np.array(frames),
+                                     source=str(path))
+
+    @classmethod
+    def from_movenet_csv(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
+                         image_size: tuple[int, int] | None = None) -> "SkeletonSequence":
+        """MoveNet CSV: one row per frame, columns `<joint>_y, <joint>_x, ...` (normalised)."""
+        table = _read_csv(path)
+        names = [c[:-2] for c in table.columns if c.endswith("_x") and f"{c[:-2]}_y" in table]
+        if not names:
+            raise InputError(path, "no '<joint>_x' / '<joint>_y' columns: not a MoveNet CSV")
+        xy = np.stack([table[[f"{n}_x", f"{n}_y"]].to_numpy(float) for n in names], axis=1)
+        return cls.from_joint_arrays(_scale(xy, image_size), None, tuple(names), fps,
+                                     image_size=image_size, source=str(path))
+
+    # ----- our own files -------------------------------------------------------------------------
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per frame: frame, time_s, then <joint>_x, <joint>_y, <joint>_conf."""
+        columns: dict[str, np.ndarray] = {"frame": self.frame_index, "time_s": self.time_s}
+        for j, name in enumerate(self.joint_names):
+            columns[f"{name}_x"] = self.points[:, j, 0]
+            columns[f"{name}_y"] = self.points[:, j, 1]
+            columns[f"{name}_conf"] = self.points[:, j, 2]
+        return pd.DataFrame(columns)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        pts = np.where(np.isfinite(self.points), np.round(self.points, 3), None)
+        return {
+            "format": FILE_FORMAT, "fps": self.fps, "source": self.source,
+            "image_size": list(self.image_size) if self.image_size else None,
+            "joint_names": list(self.joint_names), "frame_index": self.frame_index.tolist(),
+            "points": pts.tolist(),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write as our JSON (`.json`) or CSV (`.csv`), atomically."""
+        path = Path(path)
+        if path.suffix.lower() == ".csv":
+            write_atomic(path, self.to_dataframe().to_csv(index=False, float_format="%.7g"))
+        else:
+            write_atomic(path, json.dumps(self.to_json_dict()))
+        return path
+
+    @classmethod
+    def from_json_dict(cls, data: dict[str, Any], path: str | Path) -> "SkeletonSequence":
+        try:
+            names = tuple(data["joint_names"])
+            points = np.array(data["points"], dtype=float).reshape(-1, len(names), 3)
+            size = tuple(data["image_size"]) if data.get("image_size") else None
+            seq = cls(points=points, fps=float(data["fps"]), image_size=size,
+                      frame_index=np.array(data["frame_index"], dtype=int),
+                      source=data.get("source", str(path)), joint_names=names)
+        except (KeyError, TypeError, ValueError) as error:
+            raise InputError(path, f"malformed tennis_coach skeleton file ({error})") from None
+        return seq
+
+    @classmethod
+    def from_csv(cls, path: str | Path, fps: float | None = None) -> "SkeletonSequence":
+        """Our CSV (frame, time_s, <joint>_x/_y/_conf); fps from the time column unless given."""
+        table = _read_csv(path)
+        names = tuple(c[:-5] for c in table.columns if c.endswith("_conf"))
+        try:
+            points = np.stack([table[[f"{n}_x", f"{n}_y", f"{n}_conf"]].to_numpy(float)
+                               for n in names], axis=1)
+            frames = table["frame"].to_numpy(int)
+            time_s = table["time_s"].to_numpy(float)
+        except (KeyError, ValueError) as error:
+            raise InputError(path, f"malformed tennis_coach keypoint CSV ({error})") from None
+        if fps is None:
+            spans = np.diff(time_s) / np.maximum(np.diff(frames), 1)
+            fps = round(1.0 / float(np.median(spans)), 3) if spans.size else DEFAULT_KEYPOINT_FPS
+        return cls(points=points, fps=fps, frame_index=frames, source=str(path), joint_names=names)
+
+
+def add_derived_joints(points: np.ndarray) -> np.ndarray:
+    """Fill `neck` and `pelvis` as the midpoints of shoulders and hips (min confidence)."""
+    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
+                            ("pelvis", ("left_hip", "right_hip"))):
+        ia, ib, k = JOINT_INDEX[a], JOINT_INDEX[b], JOINT_INDEX[derived]
+        points[:, k, :2] = (points[:, ia, :2] + points[:, ib, :2]) / 2
+        points[:, k, 2] = np.minimum(points[:, ia, 2], points[:, ib, 2])
+    return points
+
+
+def load_keypoints(path: str | Path, fps: float | None = None,
+                   image_size: tuple[int, int] | None = None) -> SkeletonSequence:
+    """Read any supported keypoint file, recognising the format from its content."""
+    path = Path(path)
+    _check_file(path)
+    rate = fps or DEFAULT_KEYPOINT_FPS
+    if path.suffix.lower() == ".csv":
+        header = _read_csv(path).columns
+        if "time_s" in header:
+            return SkeletonSequence.from_csv(path, fps)
+        return SkeletonSequence.from_movenet_csv(path, rate, image_size)
+    if path.suffix.lower() != ".json":
+        raise InputError(path, "unknown keypoint file type (expected .json or .csv)")
+    data = _read_json(path)
+    if isinstance(data, dict) and data.get("format") == FILE_FORMAT:
+        seq = SkeletonSequence.from_json_dict(data, path)
+        return seq.replace(fps=fps) if fps else seq
+    if isinstance(data, dict) and "landmarks_data" in data:
+        return SkeletonSequence.from_mediapipe_json(path, rate, image_size)
+    if isinstance(data, list):
+        return SkeletonSequence.from_coco_json(path, rate, image_size)
+    raise InputError(path, "JSON is neither tennis_coach, MediaPipe nor COCO keypoints")
+
+
+def write_atomic(path: Path, text: str | bytes) -> None:
+    """Write a file so that readers see either the old or the complete new content."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(text.encode() if isinstance(text, str) else text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _scale(xy: np.ndarray, image_size: tuple[int, int] | None) -> np.ndarray:
+    return xy if image_size is None else xy * np.asarray(image_size, dtype=float)
+
+
+def _frame_number(image_id: Any) -> int:
+    return int(Path(str(image_id)).stem) if not isinstance(image_id, int) else image_id
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if path.is_dir():
+        raise InputError(path, "is a directory, expected a file")
+
+
+def _read_json(path: str | Path) -> Any:
+    path = Path(path)
+    _check_file(path)
+    try:
+        return json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(path, f"not valid JSON ({error})") from None
+
+
+def _read_csv(path: str | Path) -> pd.DataFrame:
+    path = Path(path)
+    _check_file(path)
+    try:
+        table = pd.read_csv(path)
+    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        raise InputError(path, f"not a readable CSV ({error})") from None
+    if table.empty:
+        raise InputError(path, "CSV has no rows")
+    return table
