@@ -1,0 +1,24 @@
+"""Helpers shared by the bench scripts: where the real data is, and result files."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
+RESULTS = ROOT / "bench" / "results"
+
+
+def require_shared_data() -> Path:
+    if not SHARED_DATA.is_dir():
+        sys.exit(f"bench: {SHARED_DATA} not found; the benchmarks need the shared real data")
+    return SHARED_DATA
+
+
+def save_results(name: str, results: dict) -> Path:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    path.write_text(json.dumps(results, indent=2, default=float))
+    return path

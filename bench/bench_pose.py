@@ -1,0 +1,216 @@
+"""Issue 2 measurements: detection, agreement with other estimators, foreground IoU, speed.
+
+    python bench/bench_pose.py detection   # strokes7, 140 clips, with and without the crop
+    python bench/bench_pose.py agreement   # vs shipped MediaPipe and AlphaPose keypoints
+    python bench/bench_pose.py foreground  # THETIS masks vs MediaPipe segmentation
+    python bench/bench_pose.py speed       # `tennis-coach pose` vs a bare decode+MediaPipe loop
+
+`detection` also caches each clip's skeleton (crop run) in .cache/strokes7/ for the classifier.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _shared import ROOT, require_shared_data, save_results  # noqa: E402
+
+from tennis_coach.pipeline import PoseOptions, extract_skeleton  # noqa: E402
+from tennis_coach.pose import load_keypoints  # noqa: E402
+from tennis_coach.pose.skeleton import BODY12_JOINTS  # noqa: E402
+
+CACHE = ROOT / ".cache" / "strokes7"
+
+
+def box_containment(run, min_conf: float = 0.5) -> tuple[int, int]:
+    """(inside, total) confident body keypoints inside the frame's player box."""
+    idx = [run.skeleton.joint_names.index(n) for n in BODY12_JOINTS]
+    pts = run.skeleton.points[:, idx]
+    boxes = run.boxes_px
+    ok = (pts[..., 2] > min_conf) & np.isfinite(boxes).all(axis=1)[:, None]
+    x, y = pts[..., 0], pts[..., 1]
+    inside = ((x >= boxes[:, None, 0]) & (x <= boxes[:, None, 2]) &
+              (y >= boxes[:, None, 1]) & (y <= boxes[:, None, 3]))
+    return int((inside & ok).sum()), int(ok.sum())
+
+
+def detection() -> dict:
+    data = require_shared_data() / "strokes7"
+    rows = []
+    clips = sorted(data.glob("*/*.mp4"))
+    for k, clip in enumerate(clips):
+        for use_crop in (True, False):
+            run = extract_skeleton(clip, PoseOptions(use_crop=use_crop))
+            row = {"class": clip.parent.name, "clip": clip.name, "crop": use_crop,
+                   "frames": run.n_frames, "detected": int(run.skeleton.detected().sum())}
+            if use_crop:
+                row["box_inside"], row["box_total"] = box_containment(run)
+                row["fg_ms"] = float(np.median(run.foreground_ms))
+                out = CACHE / clip.parent.name / f"{clip.stem}.json"
+                out.parent.mkdir(parents=True, exist_ok=True)
+                run.skeleton.save(out)
+            rows.append(row)
+        print(f"[{k + 1}/{len(clips)}] {clip.parent.name}/{clip.name}", file=sys.stderr)
+    table = pd.DataFrame(rows)
+    per_class = table.groupby(["class", "crop"])[["frames", "detected"]].sum()
+    per_class["rate"] = per_class["detected"] / per_class["frames"]
+    print(per_class["rate"].unstack().rename(columns={True: "with crop", False: "full frame"}))
+    crop = table[table["crop"]]
+    results = {
+        "rate_with_crop": float(crop["detected"].sum() / crop["frames"].sum()),
+        "rate_full_frame": float(table[~table["crop"]]["detected"].sum() /
+                                 table[~table["crop"]]["frames"].sum()),
+        "per_class": {f"{c}|{'crop' if k else 'full'}": float(v)
+                      for (c, k), v in per_class["rate"].items()},
+        "box_contains_confident_keypoints": float(crop["box_inside"].sum() / crop["box_total"].sum()),
+        "region_growing_ms_median": float(crop["fg_ms"].median()),
+    }
+    print({k: v for k, v in results.items() if k != "per_class"})
+    return results
+
+
+def _median_distance_pct(ours, theirs, joints) -> dict:
+    """Per-joint median distance (% of our torso length) on frames both have."""
+    common = np.intersect1d(ours.frame_index, theirs.frame_index)
+    a = ours.slice_frames(0, ours.n_frames)
+    ia = np.searchsorted(a.frame_index, common)
+    ib = np.searchsorted(theirs.frame_index, common)
+    torso = ours.torso_length()
+    out = {}
+    for name in joints:
+        j = ours.joint_names.index(name)
+        d = np.linalg.norm(ours.xy[ia, j] - theirs.xy[ib, j], axis=1)
+        out[name] = float(np.nanmedian(d) / torso * 100)
+    out["all_median"] = float(np.nanmedian([out[n] for n in joints]))
+    return out
+
+
+def agreement() -> dict:
+    data = require_shared_data()
+    results = {}
+    clip = data / "rallies" / "demo_forehand.mp4"
+    ours = extract_skeleton(clip).skeleton
+    theirs = load_keypoints(data / "rallies" / "demo_forehand_pipeline.json",
+                            image_size=ours.image_size)
+    results["demo_forehand_vs_mediapipe_pct_torso"] = _median_distance_pct(ours, theirs,
+                                                                          BODY12_JOINTS)
+    clip = data / "serves" / "federer_2.mp4"
+    ours = extract_skeleton(clip).skeleton
+    theirs = load_keypoints(data / "serves" / "federer_2.alphapose.json")
+    shared = ("nose",) + BODY12_JOINTS
+    results["federer_2_vs_alphapose_pct_torso"] = _median_distance_pct(ours, theirs, shared)
+    for key, value in results.items():
+        print(key, f"median over joints {value['all_median']:.1f} %")
+        print("   ", {k: round(v, 1) for k, v in value.items()})
+    return results
+
+
+def foreground(config=None) -> dict:
+    """IoU of our region-growing mask against MediaPipe's segmentation mask (threshold 0.5)."""
+    import cv2
+
+    from tennis_coach.foreground import ForegroundConfig, RegionGrower, mask_iou
+    from tennis_coach.pipeline import PRIME_FRAMES, landmark_joints
+    from tennis_coach.pose.mediapipe_backend import BlazePose
+    from tennis_coach.video import iter_frames
+
+    data = require_shared_data() / "thetis_clips"
+    per_clip = {}
+    for clip in sorted(p for p in data.iterdir() if p.suffix in (".mp4", ".avi")):
+        frames = list(iter_frames(clip))
+        grower = RegionGrower(config or ForegroundConfig())
+        grower.prime([f.image for f in frames[:PRIME_FRAMES]])
+        ious, joints = [], None
+        with BlazePose(enable_segmentation=True) as pose:
+            for frame in frames:
+                fg = grower.process(frame.image, joints)
+                found = pose.process(frame.image)
+                if found is None or pose.segmentation is None:
+                    joints = None
+                    continue
+                h, w = frame.image.shape[:2]
+                ious.append(mask_iou(fg.full_mask(w, h), pose.segmentation > 0.5))
+                joints = landmark_joints(found.points)
+        per_clip[clip.name] = float(np.median(ious)) if ious else float("nan")
+        print(f"{clip.name}: median IoU {per_clip[clip.name]:.3f} over {len(ious)} frames")
+    overall = float(np.median(list(per_clip.values())))
+    print(f"median over clips: {overall:.3f}")
+    return {"iou_per_clip": per_clip, "iou_median": overall}
+
+
+def bare_loop(clip: Path) -> float:
+    """Frames per second of OpenCV decoding plus MediaPipe on full frames."""
+    import cv2
+
+    from tennis_coach.pose.mediapipe_backend import BlazePose
+
+    capture = cv2.VideoCapture(str(clip))
+    n = 0
+    started = time.perf_counter()
+    with BlazePose() as pose:
+        while True:
+            ok, image = capture.read()
+            if not ok:
+                break
+            pose.process(image)
+            n += 1
+    return n / (time.perf_counter() - started)
+
+
+def pose_command(clip: Path, outdir: Path) -> float:
+    """Frames per second of the whole `tennis-coach pose` command (without --video)."""
+    from tennis_coach.cli import main
+    from tennis_coach.video import probe
+
+    started = time.perf_counter()
+    assert main(["pose", str(clip), "-o", str(outdir), "--quiet"]) == 0
+    return probe(clip).n_frames / (time.perf_counter() - started)
+
+
+def speed(repeats: int = 5) -> dict:
+    import tempfile
+
+    from tennis_coach.foreground import RegionGrower
+    from tennis_coach.video import iter_frames
+
+    clip = require_shared_data() / "strokes7" / "forehand" / "forehand1.mp4"
+    ratios, bare, ours = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        pose_command(clip, Path(tmp))  # warm-up (imports, model load)
+        for _ in range(repeats):
+            b = bare_loop(clip)
+            o = pose_command(clip, Path(tmp))
+            bare.append(b)
+            ours.append(o)
+            ratios.append(o / b)
+    frames = [f.image for f in iter_frames(clip)]
+    grower = RegionGrower()
+    grower.prime(frames[:15])
+    times = []
+    for image in frames * 3:
+        t0 = time.perf_counter()
+        grower.process(image)
+        times.append((time.perf_counter() - t0) * 1000)
+    results = {"bare_loop_fps": bare, "pose_command_fps": ours,
+               "ratio_median": float(np.median(ratios)), "ratios": ratios,
+               "region_growing_ms_median": float(np.median(times))}
+    print(f"pose command / bare loop, frames per second: median ratio "
+          f"{results['ratio_median']:.3f} over {repeats} interleaved runs "
+          f"(bare {np.median(bare):.1f} fps, ours {np.median(ours):.1f} fps)")
+    print(f"region growing: {results['region_growing_ms_median']:.2f} ms per 852x480 frame")
+    return results
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=["detection", "agreement", "foreground", "speed"])
+    what = parser.parse_args().what
+    results = {"detection": detection, "agreement": agreement, "foreground": foreground,
+               "speed": speed}[what]()
+    print("saved", save_results(f"pose_{what}", results))
