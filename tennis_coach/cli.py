@@ -14,6 +14,7 @@ from pathlib import Path
 from tennis_coach.errors import InputError
 
 EXIT_INPUT_ERROR = 2
+EXIT_INTERNAL_ERROR = 1
 
 
 def _add_pose_options(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +54,43 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--figure", choices=["2", "3", "4", "8", "9", "10", "all"], default="all")
     sim.add_argument("-o", "--outdir", type=Path, required=True)
     sim.add_argument("--config", type=Path, default=None, help="TOML file of model parameters")
+
+    train = sub.add_parser("train", help="train the stroke classifier on class-named subfolders")
+    train.add_argument("data", type=Path,
+                       help="folder of class-named subfolders of clips or keypoint files")
+    train.add_argument("-o", "--output", type=Path, required=True, help="model file (.joblib)")
+    train.add_argument("--cache-dir", type=Path, default=Path(".cache"),
+                       help="where pose results of videos are cached (default .cache)")
+    train.add_argument("--blocks", type=int, default=5,
+                       help="CV folds: blocks of consecutive clip numbers per class (default 5)")
+    train.add_argument("--particles", type=int, default=10, help="PSO particles (default 10)")
+    train.add_argument("--iterations", type=int, default=10, help="PSO iterations (default 10)")
+    train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    train_hand = train.add_mutually_exclusive_group()
+    train_hand.add_argument("--left-handed", dest="handedness", action="store_const",
+                            const="left", help="all players are left-handed (default: detected)")
+    train_hand.add_argument("--right-handed", dest="handedness", action="store_const",
+                            const="right", help="all players are right-handed (default: detected)")
+    train.set_defaults(handedness="auto")
+    train.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    analyze = sub.add_parser("analyze", help="find every stroke in a clip and name it")
+    analyze.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")
+    analyze.add_argument("-o", "--outdir", type=Path, required=True)
+    analyze.add_argument("--model", type=Path, default=None,
+                         help="stroke model file (default: the shipped strokes7 model)")
+    analyze.add_argument("--slowmo", type=float, default=1.0,
+                         help="slow-motion factor: clip seconds per real second (default 1)")
+    analyze_hand = analyze.add_mutually_exclusive_group()
+    analyze_hand.add_argument("--left-handed", dest="handedness", action="store_const",
+                              const="left", help="the player is left-handed (default: detected)")
+    analyze_hand.add_argument("--right-handed", dest="handedness", action="store_const",
+                              const="right", help="the player is right-handed (default: detected)")
+    analyze.set_defaults(handedness="auto")
+    analyze.add_argument("--no-crop", action="store_true",
+                         help="run the pose model on full frames instead of the player crop")
+    analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
+    analyze.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -83,7 +121,37 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     run_figures(args.figure, args.outdir, args.config)
 
 
-COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate}
+def _cmd_train(args: argparse.Namespace) -> None:
+    from tennis_coach.classify.training import TrainingOptions, train
+
+    options = TrainingOptions(n_blocks=args.blocks, n_particles=args.particles,
+                              n_iterations=args.iterations, random_state=args.seed,
+                              handedness=args.handedness)
+    hand_flag = {"auto": "", "left": " --left-handed", "right": " --right-handed"}
+    command = (f"tennis-coach train {args.data} -o {args.output} --blocks {args.blocks} "
+               f"--particles {args.particles} --iterations {args.iterations} --seed {args.seed}"
+               + hand_flag[args.handedness])
+    card = train(args.data, args.output, args.cache_dir, options, command,
+                 progress=not args.quiet)
+    cv = card["cv"]
+    print(f"{card['data']['n_clips']} clips, {len(card['data']['classes'])} classes; "
+          f"grouped {args.blocks}-fold CV accuracy {cv['accuracy']:.3f}"
+          + ("" if cv["family_accuracy"] is None
+             else f", 5 stroke families {cv['family_accuracy']:.3f}"))
+    print(f"wrote {args.output} and its model card")
+
+
+def _cmd_analyze(args: argparse.Namespace) -> None:
+    from tennis_coach.analyze import run_analyze_command
+    from tennis_coach.pipeline import PoseOptions
+
+    options = PoseOptions.from_config(args.config, use_crop=not args.no_crop)
+    run_analyze_command(args.clip, args.outdir, args.model, args.handedness, args.slowmo,
+                        options, progress=not args.quiet)
+
+
+COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
+            "train": _cmd_train, "analyze": _cmd_analyze}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tennis-coach: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a bug, not bad input: still one line unless --debug
+        if args.debug:
+            raise
+        print(f"tennis-coach: internal error: {type(error).__name__}: {error} "
+              f"(run with --debug for the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
     return 0
 
 

@@ -2,8 +2,9 @@
 
 Cleaning, per joint coordinate, in this order (Sports2D's practice):
 1. keypoints below `min_confidence` are treated as missing;
-2. outliers are rejected with a Hampel filter (a sample further than `hampel_sigma` scaled MADs
-   from the median of its `hampel_window` neighbours is replaced by that median);
+2. outliers are rejected with a Hampel identifier (a sample further than `hampel_sigma` robust
+   standard deviations and `hampel_min_jump` torso lengths from the median of its
+   `hampel_window` neighbours becomes missing);
 3. gaps of at most `max_gap_frames` are filled by linear interpolation; longer gaps stay NaN and
    are reported in `CleaningReport.long_gaps`;
 4. a zero-phase Butterworth low-pass (`filter_order`, `cutoff_hz`; scipy's `filtfilt`) on each
@@ -23,8 +24,10 @@ the limb is straight, as in Sports2D:
 Segment angles are signed, counter-clockwise from the image's horizontal, and unwrapped over time
 so they never jump by 360 deg:
 - `trunk_inclination_deg`: pelvis -> neck from the vertical; positive = leaning to image right.
-- `shoulder_line_deg`, `hip_line_deg`: left -> right shoulder (hip) from the horizontal; their
-  change over a stroke follows the shoulder and hip turn.
+- `shoulder_line_deg`, `hip_line_deg`: inclination of the shoulder (hip) line from the
+  horizontal. A line has no direction, so these are taken modulo 180 deg and unwrapped with a
+  180 deg period: a pose model swapping left and right (common when a player turns his back)
+  does not make them jump.
 """
 
 from __future__ import annotations
@@ -33,13 +36,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.ndimage import median_filter
+from scipy.ndimage import maximum_filter, median_filter
 from scipy.signal import butter, filtfilt
 
 from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints
 from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
 
 SIDES = ("right", "left")
+HAMPEL_PASSES = 3
+LEFT_HANDED_SPEED_RATIO = 1.25
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,7 @@ class KinematicsConfig:
     min_confidence: float = 0.3
     hampel_window: int = 7
     hampel_sigma: float = 3.0
-    hampel_min_jump: float = 0.1  # an outlier is also this many torso lengths off the median
+    hampel_min_jump: float = 0.25  # an outlier is also this many torso lengths off the median
     max_gap_frames: int = 10
     cutoff_hz: float = 6.0
     filter_order: int = 4
@@ -89,7 +94,7 @@ def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfi
             track, filled, gaps = fill_gaps(track, config.max_gap_frames)
             n_filled += int(filled.sum())
             if axis == 0:
-                long_gaps += [(name, start, stop) for start, stop in gaps]
+                long_gaps += [(name, int(start), int(stop)) for start, stop in gaps]
             track, did_filter = lowpass(track, sequence.fps, config.cutoff_hz, config.filter_order)
             filtered |= did_filter
             points[:, j, axis] = track
@@ -100,23 +105,36 @@ def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfi
 
 def hampel(track: np.ndarray, window: int, n_sigma: float, min_jump: float = 0.0
            ) -> tuple[np.ndarray, np.ndarray]:
-    """Replace samples more than n_sigma scaled MADs and `min_jump` from their moving median.
+    """Hampel identifier: mark samples far from their moving median as missing (NaN).
 
-    Returns the track and the outlier mask. `min_jump` keeps a smooth track, whose MAD is
-    near zero, from having its every sample flagged.
+    A sample is an outlier when its residual from the `window`-sample moving median exceeds
+    both `n_sigma` robust standard deviations of the residuals (1.4826 x their median absolute
+    value over the whole track: a local MAD is inflated by the spike itself on a fast limb) and
+    `min_jump`, which keeps the peaks of a smooth fast motion from being clipped. Each pass
+    flags only the worst sample of a neighbourhood; up to `HAMPEL_PASSES` passes. The flagged
+    samples come back as NaN so that gap filling interpolates them from their neighbours
+    (better than the median on a fast limb). Returns the track and the outlier mask.
     """
     valid = np.isfinite(track)
+    outliers = np.zeros(track.shape, dtype=bool)
     if valid.sum() < window:
-        return track.copy(), np.zeros_like(valid)
+        return track.copy(), outliers
     values = track[valid]
-    median = median_filter(values, size=window, mode="nearest")
-    mad = 1.4826 * median_filter(np.abs(values - median), size=window, mode="nearest")
-    is_outlier = np.abs(values - median) > np.maximum(n_sigma * mad, max(min_jump, 1e-9))
-    values = np.where(is_outlier, median, values)
+    flagged = np.zeros(values.shape, dtype=bool)
+    for _ in range(HAMPEL_PASSES):
+        median = median_filter(values, size=window, mode="nearest")
+        residual = np.abs(values - median)
+        sigma = 1.4826 * np.median(residual)
+        # only the worst sample of a neighbourhood: a spike shifts its neighbours' medians too
+        worst = residual >= maximum_filter(residual, size=window, mode="nearest")
+        is_outlier = worst & (residual > max(n_sigma * sigma, min_jump, 1e-9))
+        if not is_outlier.any():
+            break
+        values = np.where(is_outlier, median, values)
+        flagged |= is_outlier
+    outliers[np.flatnonzero(valid)[flagged]] = True
     out = track.copy()
-    out[valid] = values
-    outliers = np.zeros_like(valid)
-    outliers[np.flatnonzero(valid)[is_outlier]] = True
+    out[outliers] = np.nan
     return out, outliers
 
 
@@ -125,14 +143,15 @@ def fill_gaps(track: np.ndarray, max_gap: int
     """Linear interpolation over interior gaps of at most `max_gap` samples.
 
     Returns the track, a mask of filled samples, and the (start, stop) of gaps left unfilled
-    (interior gaps that were too long, and missing samples at either end).
+    (interior gaps that were too long, and missing samples at either end; none for a track
+    without any valid sample).
     """
     out = track.copy()
     filled = np.zeros(track.shape, dtype=bool)
     valid_idx = np.flatnonzero(np.isfinite(track))
     unfilled: list[tuple[int, int]] = []
-    if valid_idx.size == 0:
-        return out, filled, ([(0, len(track))] if len(track) else [])
+    if valid_idx.size == 0:  # a joint the source does not have: nothing to fill or report
+        return out, filled, []
     for start, stop in _nan_runs(track):
         interior = start > 0 and stop < len(track)
         if interior and stop - start <= max_gap:
@@ -187,12 +206,13 @@ def _between_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.degrees(np.abs(np.arctan2(cross, dot)))
 
 
-def _direction_deg(v: np.ndarray) -> np.ndarray:
-    """Counter-clockwise angle of a vector series from the +x axis, unwrapped over time."""
+def _line_inclination_deg(v: np.ndarray) -> np.ndarray:
+    """Counter-clockwise inclination of the lines along a vector series, unwrapped mod 180."""
     angle = np.arctan2(v[:, 1], v[:, 0])
     valid = np.isfinite(angle)
     if valid.any():
-        angle[valid] = np.unwrap(angle[valid])
+        angle[valid] = np.unwrap(angle[valid], period=np.pi)
+        angle[valid] -= np.pi * np.round(np.median(angle[valid]) / np.pi)  # centre near 0
     return np.degrees(angle)
 
 
@@ -212,8 +232,8 @@ def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
         columns[f"{side}_ankle_deg"] = _between_deg(seg("knee", "ankle"), seg("heel", "foot_index")) - 90
     trunk_up = -trunk_down
     columns["trunk_inclination_deg"] = np.degrees(np.arctan2(trunk_up[:, 0], trunk_up[:, 1]))
-    columns["shoulder_line_deg"] = _direction_deg(_vec(xy, "left_shoulder", "right_shoulder"))
-    columns["hip_line_deg"] = _direction_deg(_vec(xy, "left_hip", "right_hip"))
+    columns["shoulder_line_deg"] = _line_inclination_deg(_vec(xy, "left_shoulder", "right_shoulder"))
+    columns["hip_line_deg"] = _line_inclination_deg(_vec(xy, "left_hip", "right_hip"))
     return pd.DataFrame(columns)
 
 
@@ -241,12 +261,18 @@ def wrist_speeds(sequence: SkeletonSequence) -> dict[str, np.ndarray]:
     return speeds
 
 
-def detect_handedness(sequence: SkeletonSequence) -> str:
-    """'right' or 'left': the side whose wrist moves fastest relative to the body."""
+def detect_handedness(sequence: SkeletonSequence, left_ratio: float = LEFT_HANDED_SPEED_RATIO
+                      ) -> str:
+    """'right' or 'left' from the wrists' speeds relative to the body (95th percentile).
+
+    Most players are right-handed, so 'left' needs the left wrist to be clearly faster
+    (`left_ratio` times). A right-hander's two-handed backhand drives the left arm hard and can
+    still read as 'left': give the handedness when it is known.
+    """
     speeds = wrist_speeds(sequence)
     peak = {side: np.nanpercentile(s, 95) if np.isfinite(s).any() else 0.0
             for side, s in speeds.items()}
-    return "left" if peak["left"] > peak["right"] else "right"
+    return "left" if peak["left"] > left_ratio * peak["right"] else "right"
 
 
 def mirror(sequence: SkeletonSequence) -> SkeletonSequence:

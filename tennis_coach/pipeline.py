@@ -183,7 +183,9 @@ def _chain(first: list, rest):
 def _progress_bar(total: int | None, enabled: bool, name: str):
     from tqdm import tqdm
 
-    return tqdm(total=total, disable=not enabled, unit="frame", desc=name, leave=False)
+    # disable=None: a bar on a terminal, none in logs or CI
+    return tqdm(total=total, disable=None if enabled else True, unit="frame", desc=name,
+                leave=False)
 
 
 def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info: Any,

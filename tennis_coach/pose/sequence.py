@@ -28,6 +28,8 @@ from tennis_coach.pose.skeleton import (
 )
 
 FILE_FORMAT = "tennis_coach.skeleton/1"
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 DEFAULT_KEYPOINT_FPS = 30.0
 
 
@@ -285,6 +287,7 @@ def write_atomic(path: Path, text: str | bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(text.encode() if isinstance(text, str) else text)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
