@@ -4,13 +4,15 @@ Paper section 4 (Figure 12a, "athlete-centred background colour removal"). Per f
 downscaled to `work_width_px` (about 160 px wide, so one frame costs a few milliseconds):
 
 1. **Features.** The frame is blurred and converted to CIE Lab. A background model, the
-   per-pixel median of a ring buffer of earlier frames (player pixels excluded), gives each
+   per-pixel median of a ring buffer of earlier frames (the player's envelope excluded), gives each
    pixel's colour distance to the background, `diff`.
 2. **Seeds and envelope.** Once a skeleton exists, points inside the previous frame's body
    are the seeds (`body_seed_points`: a grid over the torso, points along every limb, the head):
    they lie on the player's clothes and skin. The region may only grow inside the *body
    envelope*, the previous skeleton drawn with limbs about a third of a torso length thick and
-   widened for the motion between frames, so it cannot leak into a court of similar colour. At
+   widened for the motion between frames, so it cannot leak into a court of similar colour.
+   Seeds whose colour is common in the ring just outside the envelope (the background) are
+   dropped: they fell beside a moving limb. At
    the start, or after the player was lost, the seeds are the pixels of the largest blob whose
    `diff` (or, without a trusted background, frame-to-frame motion) exceeds `seed_threshold`,
    and the envelope is that blob's box enlarged by `search_margin`.
@@ -105,6 +107,7 @@ class RegionGrower:
         if len(seeds) >= 3:
             envelope = body_envelope(joints, lab.shape[:2], self.config.limb_width,
                                      self.config.motion_margin)
+            seeds = drop_background_seeds(lab, seeds, envelope, self.config.colour_tolerance)
         else:
             change = diff if trusted else self._motion(lab)
             seeds = (_largest_blob_points(change > self.config.seed_threshold,
@@ -120,7 +123,7 @@ class RegionGrower:
         mask = _tidy(mask, seeds, self.config.min_region_px)
         extent = np.array(list(joints.values())).reshape(-1, 2)
         box = _box(mask, seeds, extent, scale) if mask.any() else None
-        self._update_state(lab, mask, box)
+        self._update_state(lab, mask | envelope, box)
         return ForegroundResult(mask, box, scale, trusted)
 
     # ----- steps ---------------------------------------------------------------------------
@@ -155,13 +158,14 @@ class RegionGrower:
                 max(int(x0 - margin), 0):int(x1 + margin) + 1] = True
         return allowed
 
-    def _update_state(self, lab: np.ndarray, mask: np.ndarray, box: Box | None) -> None:
+    def _update_state(self, lab: np.ndarray, player: np.ndarray, box: Box | None) -> None:
+        """Remember this frame; every few frames add it to the background, player excluded."""
         self._n_frames += 1
         self._previous_lab = lab
         self._previous_box = box
         if self._n_frames % self.config.background_every == 0:
-            if self._background is not None:  # keep the player out of the background
-                player = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+            if self._background is not None:
+                player = cv2.dilate(player.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
                 lab = np.where(player[..., None], self._background, lab)
             self._buffer.append(lab)
             self._background = np.median(np.stack(self._buffer), axis=0)
@@ -185,6 +189,22 @@ def body_seed_points(joints: dict[str, np.ndarray]) -> np.ndarray:
     if "nose" in joints:
         points.append(joints["nose"])
     return np.array(points, float).reshape(-1, 2)
+
+
+def drop_background_seeds(lab: np.ndarray, seeds: np.ndarray, envelope: np.ndarray,
+                          tolerance: float, max_share: float = 0.2) -> np.ndarray:
+    """Seeds whose colour is not common in the ring just outside the envelope.
+
+    A seed from the previous frame can land on the court beside a moving limb; the ring
+    around the envelope is background, so a seed matching many ring pixels is dropped.
+    """
+    ring = cv2.dilate(envelope.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    ring_colours = lab[ring & ~envelope]
+    if len(seeds) == 0 or len(ring_colours) == 0:
+        return seeds
+    seed_colours = lab[seeds[:, 1], seeds[:, 0]]
+    close = (np.abs(seed_colours[:, None, :] - ring_colours[None, :, :]) <= tolerance).all(axis=2)
+    return seeds[close.mean(axis=1) <= max_share]
 
 
 def body_envelope(joints: dict[str, np.ndarray], shape: tuple[int, int],
