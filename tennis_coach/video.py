@@ -8,14 +8,16 @@ original pixels.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
-import numpy as np
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # FFmpeg quiet: we report errors ourselves
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
-from tennis_coach.errors import InputError
+from tennis_coach.errors import InputError  # noqa: E402
 
 DEFAULT_MAX_SIDE_PX = 1280
 MIN_DECODED_FRACTION = 0.9  # fewer decodable frames than this share of the header: truncated
@@ -88,7 +90,7 @@ def iter_frames(path: str | Path, start_frame: int = 0, end_frame: int | None = 
     scale = min(1.0, max_side_px / max(info.width, info.height))
     if start_frame > 0:
         capture.set(cv2.CAP_PROP_POS_FRAMES, start_frame)
-    index, n_read = start_frame, 0
+    index, n_read, time_s = start_frame, 0, 0.0
     try:
         while end_frame is None or index < end_frame:
             ok, image = capture.read()
@@ -102,15 +104,23 @@ def iter_frames(path: str | Path, start_frame: int = 0, end_frame: int | None = 
             n_read += 1
     finally:
         capture.release()
-    _check_complete(info, start_frame, end_frame, n_read)
+    _check_complete(info, start_frame, end_frame, n_read, time_s)
 
 
-def _check_complete(info: VideoInfo, start_frame: int, end_frame: int | None, n_read: int) -> None:
+def _check_complete(info: VideoInfo, start_frame: int, end_frame: int | None, n_read: int,
+                    last_time_s: float) -> None:
+    """Refuse a clip that decoded nothing, or that stopped well before its header's end.
+
+    The header's frame count is an estimate for variable-frame-rate clips, so a clip is only
+    truncated when both the frames and the time decoded fall short of it.
+    """
     if n_read == 0:
         what = "no frame could be decoded" if start_frame == 0 else f"no frame from {start_frame}"
         raise InputError(info.path, f"{what} (zero-length, truncated or corrupt video)")
-    expected = (min(end_frame, info.n_frames) if end_frame is not None else info.n_frames)
-    expected -= start_frame
-    if expected > 0 and n_read < MIN_DECODED_FRACTION * expected:
+    if end_frame is not None and end_frame < info.n_frames:
+        return
+    expected = info.n_frames - start_frame
+    short_in_time = last_time_s < MIN_DECODED_FRACTION * (info.n_frames - 1) / info.fps
+    if expected > 0 and n_read < MIN_DECODED_FRACTION * expected and short_in_time:
         raise InputError(info.path, f"truncated or corrupt video: decoded {n_read} of "
                                     f"{expected} frames")

@@ -7,7 +7,11 @@ offline; only `model_complexity=1` is in the wheel (0 and 2 download files at ru
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import cv2
@@ -20,9 +24,24 @@ MEDIAPIPE_VERSION = "0.10.14"
 INSTALL_HINT = f"pip install --no-deps mediapipe=={MEDIAPIPE_VERSION}"
 
 
+@contextlib.contextmanager
+def _quiet_native_stderr() -> Iterator[None]:
+    """Silence what MediaPipe's C++ side prints on start-up (absl/TFLite info lines)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
 def _import_mediapipe():
     os.environ.setdefault("GLOG_minloglevel", "2")
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    warnings.filterwarnings("ignore", message="SymbolDatabase.GetPrototype", category=UserWarning)
     try:
         import mediapipe as mp
     except ImportError:
@@ -43,11 +62,13 @@ class BlazePose:
     def __init__(self, min_detection_confidence: float = 0.5, min_tracking_confidence: float = 0.5,
                  enable_segmentation: bool = False):
         mp = _import_mediapipe()
-        self._pose = mp.solutions.pose.Pose(
-            static_image_mode=False, model_complexity=1, smooth_landmarks=True,
-            enable_segmentation=enable_segmentation,
-            min_detection_confidence=min_detection_confidence,
-            min_tracking_confidence=min_tracking_confidence)
+        with _quiet_native_stderr():
+            self._pose = mp.solutions.pose.Pose(
+                static_image_mode=False, model_complexity=1, smooth_landmarks=True,
+                enable_segmentation=enable_segmentation,
+                min_detection_confidence=min_detection_confidence,
+                min_tracking_confidence=min_tracking_confidence)
+        self._started = False
         self.segmentation: np.ndarray | None = None  # last segmentation mask (full image)
 
     def process(self, image_bgr: np.ndarray, crop: tuple[int, int, int, int] | None = None
@@ -55,7 +76,13 @@ class BlazePose:
         """Landmarks of the person in `image_bgr`, or in its `crop` (x0, y0, x1, y1) px."""
         x0, y0 = (crop[0], crop[1]) if crop else (0, 0)
         part = image_bgr[crop[1]:crop[3], crop[0]:crop[2]] if crop else image_bgr
-        result = self._pose.process(cv2.cvtColor(part, cv2.COLOR_BGR2RGB))
+        rgb = cv2.cvtColor(part, cv2.COLOR_BGR2RGB)
+        if self._started:
+            result = self._pose.process(rgb)
+        else:  # the first call prints TFLite delegate info lines
+            with _quiet_native_stderr():
+                result = self._pose.process(rgb)
+            self._started = True
         self.segmentation = getattr(result, "segmentation_mask", None)
         if result.pose_landmarks is None:
             return None

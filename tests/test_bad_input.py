@@ -1,0 +1,197 @@
+"""Bad and awkward input: one clear error line and exit code 2, or a correct result."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_cli, write_video
+from tennis_coach.errors import InputError
+from tennis_coach.pipeline import PoseOptions, extract_skeleton, run_pose_command
+from tennis_coach.pose import load_keypoints
+from tennis_coach.synth import StrokeParams, render_background, render_stroke, write_clip
+
+pytest.importorskip("mediapipe")
+
+
+def assert_one_line_error(result, path: Path, words: str) -> None:
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert str(path) in lines[0] and words in lines[0] and "Traceback" not in result.stderr
+
+
+@pytest.fixture(scope="module")
+def clip_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("clips")
+
+
+@pytest.fixture(scope="module")
+def good_clip(clip_dir) -> dict:
+    return write_clip(render_stroke(StrokeParams(duration_s=1.0)), clip_dir / "good")
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nope.mp4"
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "not found")
+
+
+def test_directory(tmp_path):
+    assert_one_line_error(run_cli("pose", str(tmp_path), "-o", str(tmp_path / "o")), tmp_path,
+                          "directory")
+
+
+def test_text_file_named_mp4(tmp_path):
+    path = tmp_path / "notes.mp4"
+    path.write_text("this is not a video\n" * 50)
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "video")
+
+
+def test_truncated_video(tmp_path, good_clip):
+    data = good_clip["video"].read_bytes()
+    path = tmp_path / "cut.mp4"
+    path.write_bytes(data[: len(data) // 3])
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "video")
+
+
+def test_truncated_faststart_video(tmp_path):
+    """moov atom first: OpenCV opens the cut file and decodes its first frames only."""
+    av = pytest.importorskip("av")
+    frames = render_stroke(StrokeParams(duration_s=2.0, size=(320, 240))).frames
+    path = tmp_path / "faststart.mp4"
+    with av.open(str(path), "w", options={"movflags": "faststart"}) as container:
+        stream = container.add_stream("mpeg4", rate=30)
+        stream.width, stream.height, stream.pix_fmt = 320, 240, "yuv420p"
+        for image in frames:
+            container.mux(stream.encode(av.VideoFrame.from_ndarray(image, format="bgr24")))
+        container.mux(stream.encode())
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path,
+                          "truncated")
+
+
+def test_corrupt_video(tmp_path, good_clip):
+    data = bytearray(good_clip["video"].read_bytes())
+    rng = np.random.default_rng(0)
+    data[1000:] = rng.integers(0, 256, len(data) - 1000, dtype=np.uint8).tobytes()
+    path = tmp_path / "noise.mp4"
+    path.write_bytes(bytes(data))
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "video")
+
+
+def test_zero_frame_video(tmp_path):
+    import cv2
+
+    path = tmp_path / "empty.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30, (64, 64))
+    writer.release()
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "")
+
+
+def test_no_person_in_view(tmp_path):
+    court = render_background((320, 240), seed=3)
+    path = write_video(tmp_path / "court.mp4", [court] * 12)
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path,
+                          "no person")
+
+
+def test_malformed_keypoint_file(tmp_path):
+    path = tmp_path / "kp.json"
+    path.write_text(json.dumps({"landmarks_data": [{"frame": 1, "landmarks": [{"x": "a"}]}]}))
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path,
+                          "MediaPipe")
+
+
+def test_bad_config(tmp_path, good_clip):
+    config = tmp_path / "c.toml"
+    config.write_text("[pose]\nno_such_key = 1\n")
+    assert_one_line_error(run_cli("pose", str(good_clip["video"]), "-o", str(tmp_path / "o"),
+                                  "--config", str(config)), config, "no_such_key")
+
+
+def _keypoint_error_pct(run, truth, joints=("nose", "left_shoulder", "right_shoulder",
+                                            "left_hip", "right_hip")) -> float:
+    idx = [truth.joint_names.index(j) for j in joints]
+    d = np.linalg.norm(run.skeleton.xy[:, idx] - truth.xy[: run.n_frames, idx], axis=2)
+    return float(np.nanmedian(d) / truth.torso_length() * 100)
+
+
+def test_portrait_clip(clip_dir):
+    clip = render_stroke(StrokeParams(duration_s=1.0, size=(360, 640)))
+    paths = write_clip(clip, clip_dir / "portrait")
+    run = extract_skeleton(paths["video"])
+    assert run.skeleton.image_size == (360, 640)
+    assert run.detection_rate > 0.9
+    assert _keypoint_error_pct(run, clip.truth) < 8
+
+
+def test_4k_clip_is_downscaled_and_mapped_back(clip_dir):
+    clip = render_stroke(StrokeParams(duration_s=0.34, size=(3840, 2160)))
+    paths = write_clip(clip, clip_dir / "uhd")
+    run = extract_skeleton(paths["video"])
+    assert run.skeleton.image_size == (3840, 2160)
+    assert run.detection_rate > 0.9
+    assert _keypoint_error_pct(run, clip.truth) < 8  # in 4K pixels
+
+
+def test_three_frame_clip(tmp_path):
+    clip = render_stroke(StrokeParams(duration_s=0.1))
+    assert len(clip.frames) == 3
+    paths = write_clip(clip, tmp_path / "tiny")
+    summary = run_pose_command(paths["video"], tmp_path / "out", PoseOptions(), progress=False)
+    assert summary["frames"] == 3 and summary["frames_with_skeleton"] >= 2
+    assert "not low-pass filtered" in summary["cleaning_summary"]
+    assert Path(summary["files"]["angles_csv"]).exists()
+
+
+def test_variable_frame_rate_clip_is_resampled(tmp_path):
+    av = pytest.importorskip("av")
+    clip = render_stroke(StrokeParams(duration_s=1.0))
+    path = tmp_path / "vfr.mkv"
+    steps_s = np.where(np.arange(len(clip.frames)) % 2, 1 / 20, 1 / 60)  # 20 and 60 fps mixed
+    times_s = np.concatenate([[0], np.cumsum(steps_s)[:-1]])
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("mpeg4", rate=60)
+        stream.width, stream.height = clip.frames.shape[2], clip.frames.shape[1]
+        stream.pix_fmt = "yuv420p"
+        stream.time_base = Fraction(1, 1000)
+        for frame_bgr, t in zip(clip.frames, times_s):
+            frame = av.VideoFrame.from_ndarray(frame_bgr, format="bgr24")
+            frame.pts = int(round(t * 1000))
+            frame.time_base = stream.time_base
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode())
+    run = extract_skeleton(path)
+    assert run.variable_frame_rate
+    seq = run.skeleton
+    assert np.ptp(np.diff(seq.time_s)) < 1e-6  # uniform after resampling
+    assert seq.time_s[-1] == pytest.approx(times_s[-1], abs=0.03)
+    assert seq.detected().mean() > 0.9
+
+
+def test_keypoints_with_nans_and_missing_joints(tmp_path, good_clip):
+    truth = load_keypoints(good_clip["truth"])
+    points = truth.points.copy()
+    names = truth.joint_names
+    points[10:13, names.index("right_wrist"), :2] = np.nan  # short gap: filled
+    points[:, names.index("left_heel")] = [np.nan, np.nan, 0]  # a joint the source lacks
+    points[5:25, names.index("left_knee"), :2] = np.nan  # long gap: reported
+    path = truth.replace(points=points).save(tmp_path / "holes.json")
+    summary = run_pose_command(path, tmp_path / "out", PoseOptions(), progress=False)
+    assert summary["frames_with_skeleton"] == truth.n_frames
+    cleaned = load_keypoints(summary["files"]["keypoints_json"])
+    assert np.isfinite(cleaned.joint_xy("right_wrist")).all()
+    gaps = summary["cleaning"]["long_gaps"]
+    assert ["left_knee", 5, 25] in [list(g) for g in gaps]
+    assert not any(g[0] == "left_heel" for g in gaps)
+
+
+def test_input_error_names_the_file(tmp_path):
+    with pytest.raises(InputError) as info:
+        extract_skeleton(tmp_path / "absent.mp4")
+    assert "absent.mp4" in str(info.value)
