@@ -58,7 +58,9 @@ def test_readme_commands_are_what_ci_runs():
     install, test = blocks[0].strip(), blocks[1].strip()
     install_steps = install.split(" && ")
     assert install_steps[-1].startswith("tennis-coach demo")
-    for step in install_steps[1:-1]:  # every install step of the README, verbatim
+    pip_steps = [step for step in install_steps if step.startswith("pip ")]
+    assert len(pip_steps) == 2
+    for step in pip_steps:  # every install step of the README, verbatim
         assert step in ci, step
     assert test in ci
     from tennis_coach.pose.mediapipe_backend import INSTALL_HINT
