@@ -3,9 +3,11 @@
 Paper section 4 (Figure 12a, "athlete-centred background colour removal"). Per frame, on a copy
 downscaled to `work_width_px` (about 160 px wide, so one frame costs a few milliseconds):
 
-1. **Features.** The frame is blurred and converted to CIE Lab. A background model, the
-   per-pixel median of a ring buffer of earlier frames (the player's envelope excluded), gives each
-   pixel's colour distance to the background, `diff`.
+1. **Features.** The frame is blurred and converted to CIE Lab. A background model gives each
+   pixel's colour distance to the background, `diff`: it starts as the per-pixel median of the
+   first frames and then follows a running median (each frame moves every pixel outside the
+   player's envelope by at most `background_step` towards its new colour), which costs far less
+   than a median over a buffer and converges to the same value on a static scene.
 2. **Seeds and envelope.** Once a skeleton exists, points inside the previous frame's body
    are the seeds (`body_seed_points`: a grid over the torso, points along every limb, the head):
    they lie on the player's clothes and skin. The region may only grow inside the *body
@@ -30,7 +32,6 @@ Its job in the pipeline is to crop the player so that the pose model sees a larg
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -43,6 +44,7 @@ LIMBS = (("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
          ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
          ("right_hip", "right_knee"), ("right_knee", "right_ankle"))
 TORSO = ("left_shoulder", "right_shoulder", "right_hip", "left_hip")
+RING_SAMPLE_EVERY = 3  # background ring pixels compared with each seed: every third
 
 
 @dataclass(frozen=True)
@@ -51,8 +53,7 @@ class ForegroundConfig:
     colour_tolerance: float = 14.0  # Lab units, per channel, from the seed's colour
     grow_threshold: float = 20.0  # Lab distance from the background that lets a pixel join
     seed_threshold: float = 30.0  # Lab distance (or motion) that makes a pixel a start seed
-    background_frames: int = 9  # ring buffer of the background median
-    background_every: int = 8  # add one frame to the buffer every this many frames
+    background_step: float = 1.0  # running-median step per frame, Lab units
     trust_fraction: float = 0.15  # background distrusted when more changed pixels than this
     search_margin: float = 0.25  # start window around the seed blob, x its size
     limb_width: float = 0.3  # envelope limb thickness, x torso length
@@ -80,29 +81,24 @@ class RegionGrower:
 
     def __init__(self, config: ForegroundConfig = ForegroundConfig()):
         self.config = config
-        self._buffer: deque[np.ndarray] = deque(maxlen=config.background_frames)
         self._background: np.ndarray | None = None
         self._previous_lab: np.ndarray | None = None
         self._previous_box: Box | None = None
-        self._n_frames = 0
 
     def prime(self, frames: list[np.ndarray]) -> None:
         """Start the background model from a few frames (e.g. the first half second)."""
-        for image in frames:
-            self._buffer.append(self._to_lab(image)[0])
-        if self._buffer:
-            self._background = np.median(np.stack(self._buffer), axis=0)
+        if frames:
+            self._background = np.median(np.stack([self._to_lab(f)[0] for f in frames]), axis=0)
 
     def process(self, image: np.ndarray, joints_px: dict[str, np.ndarray] | None = None
                 ) -> ForegroundResult:
         """Mask and box of the player in one BGR frame, seeded by the last skeleton's joints
         (canonical names -> (x, y) full-frame pixels) when there is one."""
         lab, scale = self._to_lab(image)
-        diff = (np.linalg.norm(lab - self._background, axis=2)
-                if self._background is not None else None)
+        diff = _distance(lab, self._background) if self._background is not None else None
         trusted = diff is not None and self._background_trusted(diff, scale)
-        joints = {k: np.asarray(v, float) / scale for k, v in (joints_px or {}).items()
-                  if np.isfinite(v).all()}
+        joints = {k: v / scale for k, v in (joints_px or {}).items()
+                  if v[0] == v[0] and v[1] == v[1]}  # skip NaN
         seeds = _inside(body_seed_points(joints), lab.shape)
         if len(seeds) >= 3:
             envelope = body_envelope(joints, lab.shape[:2], self.config.limb_width,
@@ -143,9 +139,7 @@ class RegionGrower:
         return bool((diff[away] > self.config.grow_threshold).mean() < self.config.trust_fraction)
 
     def _motion(self, lab: np.ndarray) -> np.ndarray | None:
-        if self._previous_lab is None:
-            return None
-        return np.linalg.norm(lab - self._previous_lab, axis=2)
+        return None if self._previous_lab is None else _distance(lab, self._previous_lab)
 
     def _window(self, seeds: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """The seeds' box enlarged by `search_margin` times its size."""
@@ -159,16 +153,16 @@ class RegionGrower:
         return allowed
 
     def _update_state(self, lab: np.ndarray, player: np.ndarray, box: Box | None) -> None:
-        """Remember this frame; every few frames add it to the background, player excluded."""
-        self._n_frames += 1
+        """Remember this frame and move the background towards it, player excluded."""
         self._previous_lab = lab
         self._previous_box = box
-        if self._n_frames % self.config.background_every == 0:
-            if self._background is not None:
-                player = cv2.dilate(player.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-                lab = np.where(player[..., None], self._background, lab)
-            self._buffer.append(lab)
-            self._background = np.median(np.stack(self._buffer), axis=0)
+        if self._background is None:
+            self._background = lab.copy()
+            return
+        step = np.clip(lab - self._background, -self.config.background_step,
+                       self.config.background_step)
+        step[cv2.dilate(player.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0] = 0
+        self._background += step
 
 
 def body_seed_points(joints: dict[str, np.ndarray]) -> np.ndarray:
@@ -199,7 +193,7 @@ def drop_background_seeds(lab: np.ndarray, seeds: np.ndarray, envelope: np.ndarr
     around the envelope is background, so a seed matching many ring pixels is dropped.
     """
     ring = cv2.dilate(envelope.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    ring_colours = lab[ring & ~envelope]
+    ring_colours = lab[ring & ~envelope][::RING_SAMPLE_EVERY]
     if len(seeds) == 0 or len(ring_colours) == 0:
         return seeds
     seed_colours = lab[seeds[:, 1], seeds[:, 0]]
@@ -232,7 +226,7 @@ def grow_region(lab: np.ndarray, seeds: np.ndarray, tolerance: float,
     h, w = lab.shape[:2]
     if len(seeds) == 0:
         return np.zeros((h, w), bool)
-    image = np.clip(lab, 0, 255).astype(np.uint8)
+    image = lab.astype(np.uint8)  # Lab from an 8-bit image: already within 0..255
     flood = np.zeros((h + 2, w + 2), np.uint8)
     if allowed is not None:
         flood[1:-1, 1:-1] = np.where(allowed, 0, 2)
@@ -248,6 +242,12 @@ def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
     """Intersection over union of two boolean masks (1.0 when both are empty)."""
     union = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / union) if union else 1.0
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-pixel Euclidean distance between two Lab images."""
+    d = a - b
+    return np.sqrt(np.einsum("ijk,ijk->ij", d, d))
 
 
 def _pixel(point: np.ndarray) -> tuple[int, int]:
@@ -273,8 +273,10 @@ def _inside(points: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 def _hysteresis(mask: np.ndarray, weak: np.ndarray) -> np.ndarray:
     """Add the blobs of `weak` that touch the grown region."""
     n, labels = cv2.connectedComponents((mask | weak).astype(np.uint8), connectivity=8)
-    keep = np.unique(labels[mask])
-    return np.isin(labels, keep[keep > 0])
+    keep = np.zeros(n, bool)
+    keep[labels[mask]] = True
+    keep[0] = False
+    return keep[labels]
 
 
 def _tidy(mask: np.ndarray, seeds: np.ndarray, min_region_px: int) -> np.ndarray:
@@ -283,10 +285,12 @@ def _tidy(mask: np.ndarray, seeds: np.ndarray, min_region_px: int) -> np.ndarray
         return mask
     closed = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
-    seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.array([], int)
-    keep = [lab for lab in np.unique(seed_labels)
-            if lab > 0 and stats[lab, cv2.CC_STAT_AREA] >= min_region_px]
-    return np.isin(labels, keep)
+    keep = np.zeros(n, bool)
+    if len(seeds):
+        keep[labels[seeds[:, 1], seeds[:, 0]]] = True
+    keep &= stats[:, cv2.CC_STAT_AREA] >= min_region_px
+    keep[0] = False
+    return keep[labels]
 
 
 def _box(mask: np.ndarray, seeds: np.ndarray, extent: np.ndarray, scale: float) -> Box:
