@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import asdict, dataclass, field
-from itertools import islice
+from itertools import chain, islice
 from pathlib import Path
 from typing import Any
 
@@ -123,9 +123,7 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
 
     info = probe(path)
     frames = iter_frames(path, options.start_frame, options.end_frame, options.max_side_px)
-    first = list(islice(frames, PRIME_FRAMES))
-    if not first:
-        next(frames, None)  # raises the reader's InputError
+    first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
     total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
              if info.n_frames else None)
     bar = _progress_bar(total, progress, Path(path).name)
@@ -138,7 +136,7 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     joints = None
     started = time.perf_counter()
     with BlazePose(options.min_detection_confidence) as pose:
-        for frame in _chain(first, frames):
+        for frame in chain(first, frames):
             crop = None
             if options.use_crop:
                 t0 = time.perf_counter()
@@ -173,11 +171,6 @@ def landmark_joints(landmarks: np.ndarray) -> dict[str, np.ndarray]:
     """Named positions of one frame's (33, 3) BlazePose landmarks that are visible enough."""
     return {name: landmarks[i, :2] for i, name in enumerate(BLAZEPOSE_LANDMARKS)
             if landmarks[i, 2] > SEED_MIN_VISIBILITY}
-
-
-def _chain(first: list, rest):
-    yield from first
-    yield from rest
 
 
 def _progress_bar(total: int | None, enabled: bool, name: str):
