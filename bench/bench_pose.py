@@ -40,15 +40,28 @@ def box_containment(run, min_conf: float = 0.5) -> tuple[int, int]:
     return int((inside & ok).sum()), int(ok.sum())
 
 
+BLANK_MEAN_LEVEL = 2.0  # a frame whose mean grey level is below this shows nothing
+
+
+def blank_frames(clip: Path) -> np.ndarray:
+    """(T,) True for frames that are black (these clips end on a black frame)."""
+    from tennis_coach.video import iter_frames
+
+    return np.array([f.image.mean() < BLANK_MEAN_LEVEL for f in iter_frames(clip)])
+
+
 def detection() -> dict:
     data = require_shared_data() / "strokes7"
     rows = []
     clips = sorted(data.glob("*/*.mp4"))
     for k, clip in enumerate(clips):
+        blank = blank_frames(clip)
         for use_crop in (True, False):
             run = extract_skeleton(clip, PoseOptions(use_crop=use_crop))
+            detected = run.skeleton.detected()
             row = {"class": clip.parent.name, "clip": clip.name, "crop": use_crop,
-                   "frames": run.n_frames, "detected": int(run.skeleton.detected().sum())}
+                   "frames": run.n_frames, "detected": int(detected.sum()),
+                   "blank": int(blank.sum()), "detected_in_blank": int((detected & blank).sum())}
             if use_crop:
                 row["box_inside"], row["box_total"] = box_containment(run)
                 row["fg_ms"] = float(np.median(run.foreground_ms))
@@ -58,14 +71,27 @@ def detection() -> dict:
             rows.append(row)
         print(f"[{k + 1}/{len(clips)}] {clip.parent.name}/{clip.name}", file=sys.stderr)
     table = pd.DataFrame(rows)
-    per_class = table.groupby(["class", "crop"])[["frames", "detected"]].sum()
-    per_class["rate"] = per_class["detected"] / per_class["frames"]
-    print(per_class["rate"].unstack().rename(columns={True: "with crop", False: "full frame"}))
-    crop = table[table["crop"]]
+    per_class = table.groupby(["class", "crop"])[
+        ["frames", "detected", "blank", "detected_in_blank"]].sum()
+    per_class["rate_all_frames"] = per_class["detected"] / per_class["frames"]
+    per_class["rate"] = ((per_class["detected"] - per_class["detected_in_blank"])
+                         / (per_class["frames"] - per_class["blank"]))
+    names = {True: "with crop", False: "full frame"}
+    print("fraction of frames with a skeleton, black frames excluded:")
+    print(per_class["rate"].unstack().rename(columns=names).round(4))
+    print("fraction over all frames (each clip ends on a black frame):")
+    print(per_class["rate_all_frames"].unstack().rename(columns=names).round(4))
+    crop, full = table[table["crop"]], table[~table["crop"]]
+
+    def rate(part: pd.DataFrame) -> float:
+        shown = part["frames"].sum() - part["blank"].sum()
+        return float((part["detected"].sum() - part["detected_in_blank"].sum()) / shown)
+
     results = {
-        "rate_with_crop": float(crop["detected"].sum() / crop["frames"].sum()),
-        "rate_full_frame": float(table[~table["crop"]]["detected"].sum() /
-                                 table[~table["crop"]]["frames"].sum()),
+        "rate_with_crop": rate(crop), "rate_full_frame": rate(full),
+        "rate_all_frames_with_crop": float(crop["detected"].sum() / crop["frames"].sum()),
+        "rate_all_frames_full_frame": float(full["detected"].sum() / full["frames"].sum()),
+        "black_frames": int(crop["blank"].sum()),
         "per_class": {f"{c}|{'crop' if k else 'full'}": float(v)
                       for (c, k), v in per_class["rate"].items()},
         "box_contains_confident_keypoints": float(crop["box_inside"].sum() / crop["box_total"].sum()),

@@ -44,13 +44,15 @@ LIMBS = (("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
          ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
          ("right_hip", "right_knee"), ("right_knee", "right_ankle"))
 TORSO = ("left_shoulder", "right_shoulder", "right_hip", "left_hip")
+FEET = (("left_ankle", "left_foot_index"), ("left_ankle", "left_heel"),
+        ("right_ankle", "right_foot_index"), ("right_ankle", "right_heel"))
 RING_SAMPLE_EVERY = 3  # background ring pixels compared with each seed: every third
 
 
 @dataclass(frozen=True)
 class ForegroundConfig:
     work_width_px: int = 160
-    colour_tolerance: float = 14.0  # Lab units, per channel, from the seed's colour
+    colour_tolerance: float = 18.0  # Lab units, per channel, from the seed's colour
     grow_threshold: float = 20.0  # Lab distance from the background that lets a pixel join
     seed_threshold: float = 30.0  # Lab distance (or motion) that makes a pixel a start seed
     background_step: float = 1.0  # running-median step per frame, Lab units
@@ -168,8 +170,9 @@ class RegionGrower:
 def body_seed_points(joints: dict[str, np.ndarray]) -> np.ndarray:
     """(N, 2) points inside the body from named joint positions (x, y).
 
-    A 3 x 3 grid over the torso quadrilateral, points at 1/4, 1/2 and 3/4 of every limb, and the
-    head: places that stay on clothes or skin.
+    A 3 x 3 grid over the torso quadrilateral, points at 1/4, 1/2 and 3/4 of every limb, the
+    shoes (ankle to toe and heel), the face and the top of the head: places that stay on clothes,
+    skin or hair.
     """
     points = []
     if all(n in joints for n in TORSO):
@@ -180,8 +183,14 @@ def body_seed_points(joints: dict[str, np.ndarray]) -> np.ndarray:
     for a, b in LIMBS:
         if a in joints and b in joints:
             points += [joints[a] + u * (joints[b] - joints[a]) for u in (0.25, 0.5, 0.75)]
+    for a, b in FEET:
+        if a in joints and b in joints:
+            points.append((joints[a] + joints[b]) / 2)
     if "nose" in joints:
         points.append(joints["nose"])
+        if "left_shoulder" in joints and "right_shoulder" in joints:
+            neck = (joints["left_shoulder"] + joints["right_shoulder"]) / 2
+            points.append(joints["nose"] + 0.35 * (joints["nose"] - neck))  # hair or cap
     return np.array(points, float).reshape(-1, 2)
 
 
@@ -210,11 +219,11 @@ def body_envelope(joints: dict[str, np.ndarray], shape: tuple[int, int],
     if all(n in joints for n in TORSO):
         polygon = np.array([joints[n] for n in TORSO]).round().astype(np.int32)
         cv2.fillConvexPoly(envelope, polygon, 1)
-    for a, b in LIMBS + (("left_shoulder", "left_hip"), ("right_shoulder", "right_hip")):
+    for a, b in LIMBS + FEET + (("left_shoulder", "left_hip"), ("right_shoulder", "right_hip")):
         if a in joints and b in joints:
             cv2.line(envelope, _pixel(joints[a]), _pixel(joints[b]), 1, width)
     if "nose" in joints:
-        cv2.circle(envelope, _pixel(joints["nose"]), max(2, int(0.35 * torso)), 1, -1)
+        cv2.circle(envelope, _pixel(joints["nose"]), max(2, int(0.4 * torso)), 1, -1)
     grow = max(1, int(round(motion_margin * torso)))
     return cv2.dilate(envelope, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
 
