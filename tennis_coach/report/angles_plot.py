@@ -36,7 +36,7 @@ def plot_angles(angles: pd.DataFrame, handedness: str, path: Path, title: str = 
         ax.legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.07, hspace=0.12)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=100)
