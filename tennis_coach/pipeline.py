@@ -23,7 +23,7 @@ from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints, write_atomic
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
-from tennis_coach.video import iter_frames, probe
+from tennis_coach.video import iter_frames, prefetch, probe
 
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 PRIME_FRAMES = 15  # frames read ahead to start the background model
@@ -122,7 +122,8 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     from tennis_coach.pose.mediapipe_backend import BlazePose
 
     info = probe(path)
-    frames = iter_frames(path, options.start_frame, options.end_frame, options.max_side_px)
+    frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
+                                  options.max_side_px))
     first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
     total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
              if info.n_frames else None)

@@ -9,7 +9,9 @@ original pixels.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import queue
+import threading
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -105,6 +107,44 @@ def iter_frames(path: str | Path, start_frame: int = 0, end_frame: int | None = 
     finally:
         capture.release()
     _check_complete(info, start_frame, end_frame, n_read, time_s)
+
+
+_END = object()
+
+
+def prefetch(frames: Iterable[Frame], depth: int = 8) -> Iterator[Frame]:
+    """Decode ahead in a background thread, so decoding overlaps the pose model.
+
+    OpenCV releases the GIL while decoding. An exception raised by the reader (e.g. a
+    truncated clip) is raised again here, in the consumer, after the frames before it.
+    """
+    buffer: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def produce() -> None:
+        try:
+            for frame in frames:
+                if stop.is_set():
+                    return
+                buffer.put(frame)
+            buffer.put(_END)
+        except BaseException as error:  # handed to the consumer
+            buffer.put(error)
+
+    thread = threading.Thread(target=produce, daemon=True, name="frame-reader")
+    thread.start()
+    try:
+        while (item := buffer.get()) is not _END:
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+        while thread.is_alive():  # unblock a producer waiting on a full buffer
+            try:
+                buffer.get_nowait()
+            except queue.Empty:
+                thread.join(timeout=0.01)
 
 
 def _check_complete(info: VideoInfo, start_frame: int, end_frame: int | None, n_read: int,
