@@ -1,0 +1,118 @@
+"""The whole video-to-angles pipeline on rendered clips whose truth is known."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import run_cli
+from tennis_coach.foreground import RegionGrower, mask_iou
+from tennis_coach.pipeline import PRIME_FRAMES, PoseOptions, extract_skeleton, landmark_joints
+from tennis_coach.pose import load_keypoints
+from tennis_coach.synth import StrokeParams, render_stroke, write_clip
+from tennis_coach.video import Frame, prefetch, probe
+
+pytest.importorskip("mediapipe")
+BODY = ("nose", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist",
+        "right_wrist", "left_hip", "right_hip")
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    clip = render_stroke(StrokeParams())
+    paths = write_clip(clip, tmp_path_factory.mktemp("synth") / "forehand")
+    return clip, paths
+
+
+@pytest.fixture(scope="module")
+def pose_run(rendered):
+    return extract_skeleton(rendered[1]["video"], PoseOptions())
+
+
+def test_keypoints_match_the_rendered_truth(rendered, pose_run):
+    clip, _ = rendered
+    idx = [clip.truth.joint_names.index(j) for j in BODY]
+    error_px = np.linalg.norm(pose_run.skeleton.xy[:, idx] - clip.truth.xy[:, idx], axis=2)
+    assert pose_run.detection_rate > 0.95
+    assert np.nanmedian(error_px) / clip.truth.torso_length() < 0.06
+    assert pose_run.used_crop.mean() > 0.9
+
+
+def test_player_box_contains_the_figure(rendered, pose_run):
+    clip, _ = rendered
+    boxes = pose_run.boxes_px[2:]
+    truth = clip.truth.xy[2:, [clip.truth.joint_names.index(j) for j in BODY]]
+    inside = ((truth[..., 0] >= boxes[:, None, 0]) & (truth[..., 0] <= boxes[:, None, 2]) &
+              (truth[..., 1] >= boxes[:, None, 1]) & (truth[..., 1] <= boxes[:, None, 3]))
+    assert inside.mean() > 0.95
+
+
+def test_region_growing_mask_matches_the_true_mask(rendered):
+    clip, _ = rendered
+    grower = RegionGrower()
+    grower.prime(list(clip.frames[:PRIME_FRAMES]))
+    ious = []
+    for image, truth_xy, true_mask in zip(clip.frames, clip.truth.xy, clip.masks):
+        joints = {n: truth_xy[j] for j, n in enumerate(clip.truth.joint_names)}
+        h, w = true_mask.shape
+        ious.append(mask_iou(grower.process(image, joints).full_mask(w, h), true_mask))
+    assert np.median(ious) > 0.6
+
+
+def test_angles_follow_the_drawn_trajectories(rendered, tmp_path):
+    clip, paths = rendered
+    result = run_cli("pose", str(paths["video"]), "-o", str(tmp_path), "--quiet")
+    assert result.returncode == 0, result.stderr
+    angles = pd.read_csv(tmp_path / "forehand.angles.csv")
+    assert len(angles) == len(clip.frames)
+    for column, bound_deg in (("right_elbow_deg", 8), ("right_shoulder_deg", 8),
+                              ("right_knee_deg", 8), ("trunk_inclination_deg", 5)):
+        error = np.abs(angles[column] - clip.angles[column])
+        assert np.nanmedian(error) < bound_deg, column
+
+
+def test_pose_command_writes_every_output(rendered, tmp_path):
+    _, paths = rendered
+    result = run_cli("pose", str(paths["video"]), "-o", str(tmp_path), "--video",
+                     "--start", "5", "--end", "45", "--cutoff-hz", "4", "--right-handed")
+    assert result.returncode == 0, result.stderr
+    stem = tmp_path / "forehand"
+    summary = json.loads((tmp_path / "forehand.summary.json").read_text())
+    assert summary["frames"] == 40 and summary["handedness"] == "right"
+    keypoints = pd.read_csv(f"{stem}.keypoints.csv")
+    assert list(keypoints["frame"]) == list(range(5, 45))
+    assert {"nose_x", "nose_y", "nose_conf", "time_s"} <= set(keypoints.columns)
+    assert load_keypoints(f"{stem}.keypoints.json").n_frames == 40
+    angles = pd.read_csv(f"{stem}.angles.csv")
+    assert {"right_elbow_deg", "right_elbow_deg_per_s", "time_s"} <= set(angles.columns)
+    image = cv2.imread(f"{stem}.angles.png")
+    assert image is not None and image.shape[0] > 300
+    video = probe(f"{stem}.annotated.mp4")
+    assert video.n_frames == 40 and (video.width, video.height) == (640, 480)
+    assert not list(tmp_path.glob(".*tmp*"))  # no temporary file left behind
+
+
+def test_demo_command(tmp_path):
+    result = run_cli("demo", "-o", str(tmp_path), "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert "median angle error against the rendered truth" in result.stdout
+    assert (tmp_path / "synthetic_forehand.annotated.mp4").exists()
+
+
+def test_prefetch_keeps_order_and_reraises():
+    def frames():
+        for i in range(20):
+            yield Frame(i, i / 30, np.zeros((2, 2, 3), np.uint8))
+        raise ValueError("cut")
+
+    seen = []
+    with pytest.raises(ValueError, match="cut"):
+        for frame in prefetch(frames(), depth=3):
+            seen.append(frame.index)
+    assert seen == list(range(20))
+    assert not [t for t in threading.enumerate() if t.name == "frame-reader" and t.is_alive()]
