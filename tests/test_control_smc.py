@@ -21,7 +21,8 @@ ANGLE, VELOCITY = _column(0.3, math.pi / 2), _column(1.0, -1.0)
 DESIRED = (_column(0.4, math.pi / 2 + 0.1), _column(1.5, -0.5), _column(0.2, -0.3))
 ESTIMATE = _column(0.7, -0.4)
 # By hand: e = (0.1, 0.1), e' = (0.5, 0.5); with K = (2, 3): s = (0.7, 0.8),
-# th_d' + K e = (1.7, -0.2), th_d'' + K e' = (1.2, 1.2); H = [[3, 1], [1, 1]], C = 0.5 [[1, 0], [1, 0]].
+# th_d' + K e = (1.7, -0.2), th_d'' + K e' = (1.2, 1.2);
+# H = [[3, 1], [1, 1]], C = 0.5 [[1, 0], [1, 0]].
 SUM = 0.3 + math.pi / 2
 GRAVITY = np.array([10.0 * math.sin(0.3) + 10.0 * math.sin(SUM), 10.0 * math.sin(SUM)])
 MODEL_PART = np.array([4.8, 2.4]) + np.array([0.85, 0.85]) + GRAVITY - ESTIMATE.ravel()

@@ -1,6 +1,8 @@
 """The paper's simulation (Figures 2 and 4): tracking bounds, observer accuracy, step convergence.
 
-Paper parameters over 10 s; every bound is taken after the first 2 s.
+Paper parameters over 10 s; every bound is taken after the first 2 s. The step-halving run covers
+2-6 s after the settling time, one full period of the reference (every friction reversal of
+both joints), to keep the test set fast.
 """
 
 from dataclasses import replace
@@ -28,12 +30,13 @@ def runs() -> dict[str, SimulationResult]:
         "sign": simulate(_variant("sign"), PAPER_REFERENCE, settings=PAPER_RUN),
         "observer_off": simulate(_variant(observer=False), PAPER_REFERENCE, settings=PAPER_RUN),
         "half_step": simulate(_variant(), PAPER_REFERENCE,
-                              settings=replace(PAPER_RUN, step_s=0.0005)),
+                              settings=SimulationSettings(duration_s=6.0, step_s=0.0005)),
     }
 
 
-def _max_errors(result: SimulationResult) -> np.ndarray:
-    return result.max_abs_error_deg(after_s=SETTLE_S)[0]
+def _max_errors(result: SimulationResult, until_s: float = np.inf) -> np.ndarray:
+    window = (result.time_s >= SETTLE_S) & (result.time_s <= until_s)
+    return np.degrees(np.abs(result.error_rad[0, window]).max(axis=0))
 
 
 @pytest.mark.parametrize("variant", ["saturation", "sign"])
@@ -70,5 +73,5 @@ def test_lumped_disturbance_is_friction_plus_model_mismatch(runs):
 
 
 def test_halving_the_step_changes_the_max_errors_by_less_than_5_percent(runs):
-    full, half = _max_errors(runs["saturation"]), _max_errors(runs["half_step"])
+    full, half = _max_errors(runs["saturation"], until_s=6.0), _max_errors(runs["half_step"])
     assert np.all(np.abs(half - full) < 0.05 * full)

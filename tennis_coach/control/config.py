@@ -1,4 +1,4 @@
-"""Tracking-model configuration: `defaults.toml` (the paper's values), overridden by a user TOML file.
+"""Tracking-model configuration: `defaults.toml` (the paper's values) overridden by a user file.
 
 Any problem with the user's file (TOML syntax, an unknown section or key, a wrong type or length,
 a value a model rejects) raises `InputError(path, problem)`.
@@ -142,7 +142,8 @@ def _build(values: dict[str, dict[str, Any]]) -> SimulationConfig:
     controller = SlidingModeController(
         surface_gain_per_s=tuple(control["surface_gain_per_s"]), switching=control["switching"],
         boundary_layer_rad_s=control["boundary_layer_rad_s"],
-        switching_gain_nm=None if control["gain_from_eq31"] else tuple(control["switching_gain_nm"]),
+        switching_gain_nm=(None if control["gain_from_eq31"]
+                           else tuple(control["switching_gain_nm"])),
         disturbance_bound_nm=tuple(control["disturbance_bound_nm"]))
     model = TrackingModel(
         plant=plant, nominal=plant.scaled(nominal_scale), controller=controller,

@@ -1,4 +1,4 @@
-"""Two-link Lagrange dynamics H(theta) theta'' + C(theta, theta') theta' + G(theta) = T + d (eq. 24).
+"""Two-link Lagrange dynamics H(th) th'' + C(th, th') th' + G(th) = T + d (eq. 24).
 
 Angles: theta1 is the proximal joint (hip or shoulder), the angle of the proximal segment from the
 downward vertical; theta2 is the distal joint (knee or elbow), relative to the proximal segment.
@@ -67,7 +67,8 @@ class TwoLinkParams:
         phi1, phi2, phi3 = (np.asarray(v) for v in (self.phi1_kgm2, self.phi2_kgm2, self.phi3_kgm2))
         if not np.all(np.asarray(self.proximal_length_m) > 0):
             raise ValueError("proximal_length_m must be positive")
-        if not (np.all(phi2 > 0) and np.all(phi1 > phi2) and np.all((phi1 - phi2) * phi2 > phi3**2)):
+        if not (np.all(phi2 > 0) and np.all(phi1 > phi2)
+                and np.all((phi1 - phi2) * phi2 > phi3**2)):
             raise ValueError("H is not positive definite for every posture: need Phi2 > 0, "
                              "Phi1 > Phi2 and (Phi1 - Phi2) Phi2 > Phi3^2")
 
@@ -125,13 +126,13 @@ def _segment(name: str, length_m: np.ndarray, body_mass_kg: float
 
 
 def joint_column(values: float | tuple | np.ndarray) -> np.ndarray:
-    """Per-joint values (2,) or per-trajectory (batch, 2) as a joint-first (2, 1) or (2, batch) array."""
+    """Per-joint (2,) or per-trajectory (batch, 2) values as joint-first (2, 1) or (2, batch)."""
     array = np.asarray(values, dtype=float)
     return array.T if array.ndim == 2 else np.broadcast_to(array, (2,))[:, None]
 
 
 class Posture(NamedTuple):
-    """The sines and cosines of a posture that H, C and G need (computed once, used by both models)."""
+    """The sines and cosines of a posture that H, C and G need (computed once for both models)."""
 
     sin_proximal: np.ndarray
     sin_distal: np.ndarray

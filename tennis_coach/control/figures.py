@@ -25,14 +25,16 @@ import pandas as pd
 from tennis_coach.control.admittance import response_times
 from tennis_coach.control.config import SWEEPS, SimulationConfig, load_config
 from tennis_coach.control.simulate import (SimulationDivergedError, SimulationResult,
-                                           SimulationSettings, simulate)
+                                           TrackingModel, simulate)
 from tennis_coach.errors import InputError
 
 FIGURES = ("2", "3", "4", "8", "9", "10")
 TRACKING_FIGURES = ("2", "3", "4")
 SWEPT_FIELD = dict(zip(("8", "9", "10"), SWEEPS))
-SWEPT_LABEL = {"stiffness_nm_per_rad": "K = {:g} N m/rad", "damping_nms_per_rad": "B = {:g} N m s/rad",
-               "inertia_kgm2": "M = {:g} kg m^2"}
+SWEPT_TITLE = {"8": "stiffness", "9": "damping", "10": "inertia"}
+KNEE = 1
+SWEPT_LABEL = {"stiffness_nm_per_rad": "K = {:g} N m/rad",
+               "damping_nms_per_rad": "B = {:g} N m s/rad", "inertia_kgm2": "M = {:g} kg m^2"}
 
 
 def run_figures(figure: str, outdir: Path, config_path: Path | None) -> dict[str, Any]:
@@ -164,32 +166,17 @@ def _max_errors(config: SimulationConfig, result: SimulationResult) -> dict[str,
 def _admittance_figure(config: SimulationConfig, name: str, outdir: Path) -> dict[str, Any]:
     study, field_name = config.study, SWEPT_FIELD[name]
     values = getattr(study, SWEEPS[field_name])
-    model = replace(config.model, admittance=study.sweep(field_name, values))
-    reference = config.reference
-
-    def human(times_s: np.ndarray) -> np.ndarray:
-        return reference.evaluate(times_s, 0)[0][:, 0] + study.human_offset(times_s)
-
-    settings = SimulationSettings(duration_s=study.duration_s, step_s=config.settings.step_s,
-                                  record_every=config.settings.record_every)
-    result = simulate(model, reference, human=human, settings=settings)
-    knee = 1
-    correction = np.degrees(result.correction_rad[:, :, knee])
-    coupling = np.asarray(model.coupling.stiffness_nm_per_rad)[knee] * study.torque_gain
-    stiffness = np.asarray(model.admittance.stiffness_nm_per_rad)[:, knee]
-    expected = np.degrees(study.human_offset_rad[knee]) * coupling / (stiffness + coupling)
     labels = [SWEPT_LABEL[field_name].format(v) for v in values]
-    numbers = {}
-    for i, label in enumerate(labels):
-        start, rise = response_times(result.time_s, correction[i], study.onset_s)
-        numbers[label] = {"final_correction_deg": float(correction[i, -1]),
-                          "static_correction_deg": float(expected[i]),
-                          "time_to_10_percent_s": start, "time_to_90_percent_s": rise}
+    human = _study_human(config)
+    model = replace(config.model, admittance=study.sweep(field_name, values))
+    settings = replace(config.settings, duration_s=study.duration_s)
+    result = simulate(model, config.reference, human=human, settings=settings)
+    correction = np.degrees(result.correction_rad[:, :, KNEE])
     columns = {"time_s": result.time_s,
-               "reference_deg": np.degrees(result.reference_rad[0, :, knee]),
-               "human_deg": np.degrees(human(result.time_s)[:, knee])}
+               "reference_deg": np.degrees(result.reference_rad[0, :, KNEE]),
+               "human_deg": np.degrees(human(result.time_s)[:, KNEE])}
     for i, label in enumerate(labels):
-        columns[f"desired_deg ({label})"] = np.degrees(result.desired_rad[i, :, knee])
+        columns[f"desired_deg ({label})"] = np.degrees(result.desired_rad[i, :, KNEE])
         columns[f"correction_deg ({label})"] = correction[i]
 
     def draw(axes: np.ndarray) -> None:
@@ -204,9 +191,34 @@ def _admittance_figure(config: SimulationConfig, name: str, outdir: Path) -> dic
         top.legend(fontsize=7)
         bottom.legend(fontsize=8)
 
-    titles = {"8": "stiffness", "9": "damping", "10": "inertia"}
-    _save_figure(outdir, name, f"Influence of the knee admittance {titles[name]} "
-                 f"(paper Figure {name})", draw, pd.DataFrame(columns))
+    title = f"Influence of the knee admittance {SWEPT_TITLE[name]} (paper Figure {name})"
+    _save_figure(outdir, name, title, draw, pd.DataFrame(columns))
+    return _sweep_numbers(config, model, result.time_s, correction, labels)
+
+
+def _study_human(config: SimulationConfig) -> Callable[[np.ndarray], np.ndarray]:
+    """th_h(t) of the admittance study: the reference plus the study's smooth offset."""
+    def human(times_s: np.ndarray) -> np.ndarray:
+        return config.reference.evaluate(times_s, 0)[0][:, 0] + config.study.human_offset(times_s)
+
+    return human
+
+
+def _sweep_numbers(config: SimulationConfig, model: TrackingModel, time_s: np.ndarray,
+                   correction_deg: np.ndarray, labels: list[str]) -> dict[str, Any]:
+    """Per swept value: final and static correction (alpha K_he offset / (K + alpha K_he)),
+    and the times to 10 % and 90 % of the final correction after the offset's onset."""
+    study = config.study
+    coupling = model.coupling.stiffness_nm_per_rad[KNEE] * study.torque_gain
+    stiffness = np.asarray(model.admittance.stiffness_nm_per_rad)[:, KNEE]
+    static = np.degrees(study.human_offset_rad[KNEE]) * coupling / (stiffness + coupling)
+    numbers = {}
+    for i, label in enumerate(labels):
+        start, rise = response_times(time_s, correction_deg[i], study.onset_s)
+        numbers[label] = {"final_correction_deg": float(correction_deg[i, -1]),
+                          "static_correction_deg": float(static[i]),
+                          "time_to_10_percent_s": round(start, 9),
+                          "time_to_90_percent_s": round(rise, 9)}
     return numbers
 
 

@@ -57,7 +57,7 @@ class DisturbanceObserver:
         return self._apply_gain(nominal, bias_nm - torque_nm - estimate_nm)
 
     def gain_matrix(self, nominal: TwoLinkParams, angle_rad: np.ndarray) -> np.ndarray:
-        """L(theta) = c [[1, 0], [1, 1]] H-bar^-1 for joint-last angles, shape (..., 2, 2) (eq. 36)."""
+        """L(th) = c [[1, 0], [1, 1]] H-bar^-1 (eq. 36) for joint-last angles, shape (..., 2, 2)."""
         angle = np.moveaxis(np.asarray(angle_rad, dtype=float), -1, 0)
         terms = ModelTerms.at(nominal, Posture.of(angle))
         units = np.eye(2).reshape((2, 2) + (1,) * (angle.ndim - 1))

@@ -80,6 +80,7 @@ class SimulationSettings:
 
     @property
     def n_steps(self) -> int:
+        """The number of RK4 steps."""
         return int(round(self.duration_s / self.step_s))
 
 
@@ -157,7 +158,7 @@ class _ClosedLoop:
         self.mismatch = MismatchBounds.between(model.plant, model.nominal)
 
     def derivative(self, state: np.ndarray, stage: _Stage) -> tuple[np.ndarray, _Signals]:
-        """d(state)/dt for the joint-first state (10, batch), and the signals computed on the way."""
+        """d(state)/dt for the joint-first state (10, batch), and the signals met on the way."""
         model = self.model
         angle, velocity = state[ANGLE], state[VELOCITY]
         correction, correction_rate = state[CORRECTION], state[CORRECTION_RATE]
@@ -303,6 +304,8 @@ class _StageInputs(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class _Inputs:
+    """The run's trajectories: reference, and human or interaction torque (or neither)."""
+
     reference: Trajectory
     human: Trajectory | None
     interaction: Trajectory | None
@@ -345,6 +348,7 @@ def _batch_size(model: TrackingModel, first: _StageInputs, angle_rad: np.ndarray
                if f.name.startswith("phi")]
     shapes += [np.shape(getattr(model.admittance, f.name))[:-1] for f in fields(Admittance)
                if f.init]
+    shapes.append(np.shape(model.observer.gain))
     return int(np.prod(np.broadcast_shapes(*shapes), dtype=int))
 
 

@@ -24,7 +24,7 @@ SWITCHING_LAWS = ("sign", "saturation")
 
 @dataclass(frozen=True, eq=False)
 class MismatchBounds:
-    """Bounds over all postures on |H - H-bar|, |C - C-bar| per unit speed and |G - G-bar| (eq. 31)."""
+    """Bounds over all postures on |H - H-bar|, |C - C-bar| per unit speed, |G - G-bar| (eq. 31)."""
 
     inertia_kgm2: tuple[np.ndarray, np.ndarray, np.ndarray]  # max |dH11|, |dH12|, |dH22|
     coriolis_kgm2: np.ndarray  # |dPhi3|: |dC_ij| <= |dPhi3| x (the speed in C_ij)
@@ -102,7 +102,8 @@ class SlidingModeController:
         sliding = error_rate + gain_error
         virtual_velocity = desired_velocity + gain_error
         virtual_acceleration = desired_acceleration + self._gain * error_rate
-        gamma = self.switching_gain(mismatch, velocity_rad_s, virtual_velocity, virtual_acceleration)
+        gamma = self.switching_gain(mismatch, velocity_rad_s, virtual_velocity,
+                                    virtual_acceleration)
         torque = (nominal.inertia_times(virtual_acceleration)
                   + nominal.coriolis_times(velocity_rad_s, virtual_velocity)
                   + nominal.gravity_nm - estimate_nm + gamma * self.switch(sliding))

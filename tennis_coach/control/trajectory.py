@@ -14,13 +14,18 @@ from scipy.interpolate import CubicSpline
 
 
 class Trajectory(Protocol):
+    """Anything with `evaluate`: Sinusoid, FunctionTrajectory, SampledTrajectory or a user's."""
+
     def evaluate(self, times_s: np.ndarray, order: int) -> list[np.ndarray]:
         """[value, first derivative, ...] up to `order`, each of shape (time, batch or 1, 2)."""
 
 
 @dataclass(frozen=True, eq=False)
 class Sinusoid:
-    """offset + amplitude sin(frequency t + phase) per joint, with exact derivatives."""
+    """offset + amplitude sin(frequency t + phase) per joint, with exact derivatives.
+
+    Fields are (2,) per joint, or (batch, 2) arrays for one sinusoid per batch member.
+    """
 
     offset: tuple[float, float]
     amplitude: tuple[float, float]
@@ -37,7 +42,8 @@ class Sinusoid:
         return derivatives[: order + 1]
 
 
-# The paper's desired trajectories: th1 = 0.565 + 0.655 sin(0.5 pi t), th2 = -0.925 + 0.695 cos(0.5 pi t).
+# The paper's desired trajectories:
+# th1 = 0.565 + 0.655 sin(0.5 pi t), th2 = -0.925 + 0.695 cos(0.5 pi t).
 PAPER_REFERENCE = Sinusoid(offset=(0.565, -0.925), amplitude=(0.655, 0.695),
                            frequency_rad_s=(0.5 * np.pi, 0.5 * np.pi), phase_rad=(0.0, 0.5 * np.pi))
 
@@ -77,7 +83,7 @@ class SampledTrajectory:
         times = np.asarray(self.times_s, dtype=float)
         values = np.asarray(self.values, dtype=float)
         if values.ndim not in (2, 3) or values.shape[-1] != 2 or values.shape[-2] != times.size:
-            raise ValueError("sampled trajectory values must have shape (time, 2) or (batch, time, 2)")
+            raise ValueError("sampled trajectory values must be (time, 2) or (batch, time, 2)")
         if not np.all(np.isfinite(values)):
             raise ValueError("sampled trajectory values must be finite (fill gaps first)")
         spline_values = values[:, None, :] if values.ndim == 2 else np.swapaxes(values, 0, 1)
