@@ -105,3 +105,8 @@ def test_stacked_parameters_evaluate_each_chain():
     stacked_h = inertia_matrix(stacked, angle)
     assert np.allclose(stacked_h[0], inertia_matrix(LEG, angle[0]))
     assert np.allclose(stacked_h[1], inertia_matrix(PAPER, angle[1]))
+
+
+def test_stacking_legs_and_arms_names_the_joints_generically():
+    assert TwoLinkParams.stack([LEG, LEG]).joint_names == ("hip", "knee")
+    assert TwoLinkParams.stack([LEG, ARM]).joint_names == ("proximal", "distal")

@@ -92,12 +92,17 @@ class TwoLinkParams:
 
     @classmethod
     def stack(cls, chains: list[TwoLinkParams]) -> TwoLinkParams:
-        """One parameter set whose fields are arrays of shape (batch,), for batched simulation."""
-        if len({(c.gravity_mps2, c.joint_names) for c in chains}) != 1:
-            raise ValueError("stacked chains must share gravity and joint names")
+        """One parameter set whose fields are arrays of shape (batch,), for batched simulation.
+
+        Chains with different joint names (legs and arms) are named ("proximal", "distal").
+        """
+        if len({c.gravity_mps2 for c in chains}) != 1:
+            raise ValueError("stacked chains must share the gravity")
+        names = {c.joint_names for c in chains}
         arrays = {f.name: np.array([np.asarray(getattr(c, f.name)) for c in chains], dtype=float)
                   for f in fields(cls) if f.name.startswith(("phi", "proximal"))}
-        return replace(chains[0], **arrays)
+        return replace(chains[0], joint_names=names.pop() if len(names) == 1
+                       else ("proximal", "distal"), **arrays)
 
     def scaled(self, factor: float) -> TwoLinkParams:
         """The same chain with H, C and G multiplied by `factor` (the nominal model of eq. 48)."""

@@ -80,8 +80,8 @@ class SimulationSettings:
 
     @property
     def n_steps(self) -> int:
-        """The number of RK4 steps."""
-        return int(round(self.duration_s / self.step_s))
+        """The number of whole RK4 steps in the duration."""
+        return int(np.floor(self.duration_s / self.step_s + 1e-9))
 
 
 class _Stage(NamedTuple):
