@@ -26,6 +26,8 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
     hand.add_argument("--left-handed", dest="handedness", action="store_const", const="left")
     hand.add_argument("--right-handed", dest="handedness", action="store_const", const="right")
     parser.set_defaults(handedness="auto")
+    parser.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
+                        help="the clip plays FACTOR times slower than real time (e.g. 4)")
     parser.add_argument("--no-crop", action="store_true",
                         help="run the pose model on full frames instead of the player crop")
     parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
@@ -66,12 +68,6 @@ def _build_parser() -> argparse.ArgumentParser:
     train.add_argument("--particles", type=int, default=10, help="PSO particles (default 10)")
     train.add_argument("--iterations", type=int, default=10, help="PSO iterations (default 10)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    train_hand = train.add_mutually_exclusive_group()
-    train_hand.add_argument("--left-handed", dest="handedness", action="store_const",
-                            const="left", help="all players are left-handed (default: detected)")
-    train_hand.add_argument("--right-handed", dest="handedness", action="store_const",
-                            const="right", help="all players are right-handed (default: detected)")
-    train.set_defaults(handedness="auto")
     train.add_argument("--quiet", action="store_true", help="no progress bars")
 
     analyze = sub.add_parser("analyze", help="find every stroke in a clip and name it")
@@ -108,8 +104,9 @@ def _cmd_pose(args: argparse.Namespace) -> None:
         start_frame=args.start,
         end_frame=args.end,
         cutoff_hz=args.cutoff_hz,
-        handedness=args.handedness,
-        use_crop=not args.no_crop,
+        handedness=None if args.handedness == "auto" else args.handedness,
+        slow_motion=args.slow_motion,
+        use_crop=None if not args.no_crop else False,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet)
@@ -125,12 +122,9 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from tennis_coach.classify.training import TrainingOptions, train
 
     options = TrainingOptions(n_blocks=args.blocks, n_particles=args.particles,
-                              n_iterations=args.iterations, random_state=args.seed,
-                              handedness=args.handedness)
-    hand_flag = {"auto": "", "left": " --left-handed", "right": " --right-handed"}
+                              n_iterations=args.iterations, random_state=args.seed)
     command = (f"tennis-coach train {args.data} -o {args.output} --blocks {args.blocks} "
-               f"--particles {args.particles} --iterations {args.iterations} --seed {args.seed}"
-               + hand_flag[args.handedness])
+               f"--particles {args.particles} --iterations {args.iterations} --seed {args.seed}")
     card = train(args.data, args.output, args.cache_dir, options, command,
                  progress=not args.quiet)
     cv = card["cv"]

@@ -41,6 +41,7 @@ class PoseOptions:
     max_side_px: int = 1280
     min_detection_confidence: float = 0.5
     handedness: str = "auto"
+    slow_motion: float = 1.0  # the clip plays this many times slower than real time
     start_frame: int = 0
     end_frame: int | None = None
     foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
@@ -56,10 +57,13 @@ class PoseOptions:
             base, foreground=build(ForegroundConfig, config["foreground"], path),
             kinematics=override(build(kinematics.KinematicsConfig, config["kinematics"], path),
                                 cutoff_hz=cutoff_hz))
+        options = override(options, **changes)
         if options.handedness not in ("auto", "right", "left"):
             raise InputError(path, f"handedness must be auto, right or left, got "
                                    f"{options.handedness!r}")
-        return override(options, **changes)
+        if not options.slow_motion > 0:
+            raise InputError(path, f"slow_motion must be positive, got {options.slow_motion}")
+        return options
 
 
 @dataclass(frozen=True)
@@ -230,7 +234,11 @@ class PoseResult:
 
 def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                   progress: bool = False) -> tuple[SkeletonSequence, PoseRun | None]:
-    """A skeleton from a keypoint file, or extracted from a video."""
+    """A skeleton from a keypoint file, or extracted from a video, at real-time fps.
+
+    With `options.slow_motion` = k, the clip's frame rate is multiplied by k, so time, the
+    low-pass cutoff and velocities refer to the real motion.
+    """
     path = Path(path)
     if path.suffix.lower() in KEYPOINT_SUFFIXES:
         seq = load_keypoints(path)
@@ -238,9 +246,11 @@ def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
         seq = seq.slice_frames(options.start_frame, stop)
         if seq.n_frames == 0 or not seq.detected().any():
             raise InputError(path, "no frame with a skeleton in the keypoint file")
-        return seq, None
-    run = extract_skeleton(path, options, progress)
-    return run.skeleton, run
+        run = None
+    else:
+        run = extract_skeleton(path, options, progress)
+        seq = run.skeleton
+    return seq.replace(fps=seq.fps * options.slow_motion), run
 
 
 def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptions()) -> PoseResult:
