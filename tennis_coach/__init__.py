@@ -5,7 +5,19 @@ Stages, one module each: `video` (frames), `foreground` (region growing), `pose`
 clips). Heavy dependencies (mediapipe, torch, matplotlib) are imported only where used.
 """
 
+from typing import Any
+
 from tennis_coach.errors import InputError
 
 __version__ = "0.1.0"
-__all__ = ["InputError", "__version__"]
+__all__ = ["InputError", "__version__", "analyze"]
+
+
+def __getattr__(name: str) -> Any:
+    """`tennis_coach.analyze` is imported on first use, so `import tennis_coach` stays light."""
+    if name == "analyze":
+        from tennis_coach.analyze import analyze
+
+        globals()["analyze"] = analyze  # importing the submodule bound its name to the module
+        return analyze
+    raise AttributeError(f"module 'tennis_coach' has no attribute {name!r}")

@@ -1,0 +1,141 @@
+"""`analyze(path)`: every stroke in a clip or keypoint file, with its span, phases and class.
+
+The skeleton comes from the pose pipeline (video) or from the keypoint file; the hitting side is
+decided once for the whole clip (`handedness`, or detected); strokes are found by
+`segment.strokes_in` and each one is classified by the stroke model (default: the shipped
+strokes7 model) from the features of its window around contact.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import types
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tennis_coach.classify.training import StrokeModel, load_model
+from tennis_coach.errors import InputError
+from tennis_coach.features import mirror_pair
+from tennis_coach.kinematics import clean, to_right_handed
+from tennis_coach.pose.sequence import SkeletonSequence, write_atomic
+from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
+
+FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside
+
+
+@dataclass(frozen=True)
+class StrokeResult:
+    """One stroke: span (source frames, clip seconds), phases, class and class probabilities."""
+
+    index: int
+    start_frame: int
+    contact_frame: int
+    end_frame: int
+    start_s: float
+    contact_s: float
+    end_s: float
+    label: str
+    probability: float
+    probabilities: dict[str, float]
+    peak_wrist_speed: float
+    phases: list[dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """What `analyze` found in one clip."""
+
+    source: str
+    fps: float
+    n_frames: int
+    slowmo: float
+    handedness: str
+    model: str
+    strokes: list[StrokeResult] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def summary(self) -> str:
+        """A few terminal lines: one per stroke, then the file."""
+        lines = [f"{Path(self.source).name}: {len(self.strokes)} stroke(s), "
+                 f"{self.handedness}-handed, {self.n_frames} frames at {self.fps:g} fps"
+                 + (f", slow motion x{self.slowmo:g}" if self.slowmo != 1 else "")]
+        for s in self.strokes:
+            top = sorted(s.probabilities.items(), key=lambda kv: -kv[1])[:3]
+            lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
+                         f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}   ("
+                         + ", ".join(f"{name} {p:.0%}" for name, p in top) + ")")
+        return "\n".join(lines)
+
+
+def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
+            handedness: str = "auto", slowmo: float = 1.0, pose_options: Any = None,
+            segment_config: SegmentConfig = SegmentConfig(), progress: bool = False
+            ) -> AnalysisResult:
+    """Find and classify every stroke of a video or keypoint file."""
+    from tennis_coach.pipeline import PoseOptions, load_skeleton
+
+    if not slowmo > 0:
+        raise InputError(None, f"slow-motion factor must be positive, got {slowmo}")
+    stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
+    if handedness not in ("auto", "right", "left"):
+        raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
+    skeleton, _ = load_skeleton(path, pose_options or PoseOptions(), progress)
+    cleaned, _ = clean(skeleton, stroke_model.feature_config.kinematics)
+    prepared, side = to_right_handed(cleaned, handedness)
+    strokes = strokes_in(prepared, slowmo, segment_config)
+    results = [_classify(skeleton, stroke, k, slowmo, stroke_model)
+               for k, stroke in enumerate(strokes)]
+    return AnalysisResult(str(path), skeleton.fps, skeleton.n_frames, slowmo, side,
+                          str(stroke_model.info.get("name", "stroke model")), results)
+
+
+def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness: str,
+                        slowmo: float, pose_options: Any, progress: bool) -> AnalysisResult:
+    """`tennis-coach analyze`: print the strokes and write `<clip>.analysis.json`."""
+    result = analyze(clip, model, handedness, slowmo, pose_options, progress=progress)
+    path = outdir / f"{Path(clip).stem}.analysis.json"
+    write_atomic(path, json.dumps(result.to_dict(), indent=2))
+    print(result.summary())
+    print(f"wrote {path}")
+    return result
+
+
+def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, slowmo: float,
+              model: StrokeModel) -> StrokeResult:
+    """Class probabilities of one stroke from the features of its window around contact.
+
+    The model averages over the stroke and its mirror image, so the hitting side found for
+    segmentation does not change the class.
+    """
+    config = model.feature_config
+    frames_per_s = skeleton.fps * slowmo
+    reach_s = max(config.before_contact_s, config.after_contact_s, config.context_s)
+    reach = int((reach_s + FEATURE_MARGIN_S) * frames_per_s)
+    first = max(0, stroke.contact - reach)
+    window = skeleton.slice_frames(first, min(stroke.contact + reach + 1, skeleton.n_frames))
+    proba = model.predict_proba(mirror_pair(window, stroke.contact - first, slowmo, config))
+    best = int(np.argmax(proba))
+    span = stroke.to_dict(skeleton)
+    return StrokeResult(
+        index=index, start_frame=span["start_frame"], contact_frame=span["contact_frame"],
+        end_frame=span["end_frame"], start_s=span["start_s"], contact_s=span["contact_s"],
+        end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
+        probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
+        peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
+
+
+class _CallableModule(types.ModuleType):
+    """Lets `tennis_coach.analyze(path)` work even when this submodule was imported first
+    (which binds the package attribute `analyze` to the module rather than the function)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> AnalysisResult:
+        return analyze(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,160 @@
+"""Stroke segmentation: find each stroke in a long clip, with its contact frame and phases.
+
+A stroke is a burst of the hitting wrist's speed relative to the pelvis (torso lengths per real
+second, so the thresholds do not depend on the player's size in the image). On the cleaned,
+right-handed sequence:
+- the speed is smoothed (Gaussian, `smooth_s`); each peak at least `min_peak_speed` high, at
+  least `min_prominence` x its height prominent, and `min_separation_s` from a higher peak is a
+  stroke; its frame is the *contact* (in 2D the wrist's peak speed lands at or just after the
+  ball, and at the racket's fastest point for a shadow swing);
+- the motion starts at the last frame before contact where the speed is below `rest_fraction`
+  of the peak (the wrist at rest), and ends at the first such frame after contact;
+- phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
+  the frame where the wrist is farthest from where it will be at contact), *forward swing* (from
+  there to contact), *contact* (the contact frame), *follow-through* (after contact to the end).
+Times are real seconds: for slow-motion footage pass `slowmo` (clip seconds per real second).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.ndimage import gaussian_filter1d, median_filter
+from scipy.signal import find_peaks, peak_prominences
+
+from tennis_coach.features import body_frame, prepare
+from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.pose.skeleton import JOINT_INDEX
+
+PHASES = ("ready", "backswing", "forward_swing", "contact", "follow_through")
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Thresholds of the segmenter; durations and speeds are per real second."""
+
+    smooth_s: float = 0.05
+    min_confidence: float = 0.5  # wrist positions less sure than this are interpolated over
+    min_peak_speed: float = 4.0  # torso lengths per s
+    min_prominence: float = 0.5  # fraction of the peak's own height
+    min_separation_s: float = 1.0
+    rest_fraction: float = 0.2
+    ready_s: float = 0.3
+    max_half_span_s: float = 1.5  # a stroke reaches at most this far either side of contact
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a stroke: frames [start, end) by position in the sequence."""
+
+    name: str
+    start: int
+    end: int
+
+
+@dataclass(frozen=True)
+class Stroke:
+    """One stroke: frames [start, end) and the contact frame, by position in the sequence."""
+
+    start: int
+    contact: int
+    end: int
+    peak_speed: float  # torso lengths per real second
+    phases: tuple[Phase, ...]
+
+    def to_dict(self, sequence: SkeletonSequence) -> dict[str, Any]:
+        """Source frame numbers and clip times (s) of the stroke and its phases."""
+        frames, times = sequence.frame_index, sequence.time_s
+        last = sequence.n_frames - 1
+
+        def span(start: int, end: int) -> dict[str, Any]:
+            return {"start_frame": int(frames[start]), "end_frame": int(frames[end - 1]),
+                    "start_s": round(float(times[start]), 3),
+                    "end_s": round(float(times[min(end, last)]), 3)}
+
+        return {**span(self.start, self.end), "contact_frame": int(frames[self.contact]),
+                "contact_s": round(float(times[self.contact]), 3),
+                "peak_wrist_speed": round(self.peak_speed, 2),
+                "phases": [{"name": p.name, **span(p.start, p.end)} for p in self.phases]}
+
+
+def find_strokes(sequence: SkeletonSequence, handedness: str = "auto", slowmo: float = 1.0,
+                 config: SegmentConfig = SegmentConfig()) -> list[Stroke]:
+    """All strokes in `sequence` (raw or cleaned), in time order."""
+    return strokes_in(prepare(sequence, handedness), slowmo, config)
+
+
+def strokes_in(prepared: SkeletonSequence, slowmo: float = 1.0,
+               config: SegmentConfig = SegmentConfig()) -> list[Stroke]:
+    """Strokes of a sequence already cleaned and made right-handed (`features.prepare`)."""
+    frames_per_s = prepared.fps * slowmo  # clip frames per real second
+    speed = smoothed_speed(prepared, slowmo, config)
+    contacts = contact_frames(speed, frames_per_s, config)
+    wrist = body_frame(prepared)[:, JOINT_INDEX["right_wrist"]]
+    strokes = []
+    for k, contact in enumerate(contacts):
+        lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
+        upper = (contact + contacts[k + 1]) // 2 if k + 1 < len(contacts) else len(speed) - 1
+        strokes.append(_stroke(speed, wrist, contact, lower, upper, frames_per_s, config))
+    return strokes
+
+
+def smoothed_speed(prepared: SkeletonSequence, slowmo: float = 1.0,
+                   config: SegmentConfig = SegmentConfig()) -> np.ndarray:
+    """(T,) hitting wrist speed in torso lengths per real second, gaps filled, smoothed.
+
+    Wrist positions below `min_confidence` are interpolated over; the path then goes through a
+    running median `2 * smooth_s` long, which removes pose glitches of a few frames (in slow
+    motion a one-frame jump would otherwise make a speed peak as high as a real stroke's); the
+    speed is then Gaussian-smoothed (`smooth_s`).
+    """
+    frames_per_s = prepared.fps * slowmo
+    wrist_index = JOINT_INDEX["right_wrist"]
+    wrist = body_frame(prepared)[:, wrist_index]
+    wrist[prepared.confidence[:, wrist_index] < config.min_confidence] = np.nan
+    wrist = pd.DataFrame(wrist).interpolate(limit_direction="both").fillna(0.0).to_numpy()
+    window = 2 * int(config.smooth_s * frames_per_s) + 1
+    wrist = median_filter(wrist, size=(window, 1), mode="nearest")
+    if len(wrist) < 2:
+        return np.zeros(len(wrist))
+    speed = np.linalg.norm(np.gradient(wrist, axis=0), axis=1) * frames_per_s
+    return gaussian_filter1d(speed, max(config.smooth_s * frames_per_s, 1e-3), mode="nearest")
+
+
+def contact_frames(speed: np.ndarray, frames_per_s: float, config: SegmentConfig) -> np.ndarray:
+    """Frame positions of the speed peaks that count as strokes.
+
+    Peaks are first filtered by height and relative prominence, then, highest first, each one
+    suppresses the lower ones within `min_separation_s`.
+    """
+    peaks, _ = find_peaks(speed, height=config.min_peak_speed)
+    if not len(peaks):
+        return peaks
+    peaks = peaks[peak_prominences(speed, peaks)[0] >= config.min_prominence * speed[peaks]]
+    separation = config.min_separation_s * frames_per_s
+    kept: list[int] = []
+    for peak in peaks[np.argsort(-speed[peaks], kind="stable")]:
+        if all(abs(peak - other) >= separation for other in kept):
+            kept.append(int(peak))
+    return np.array(sorted(kept), dtype=int)
+
+
+def _stroke(speed: np.ndarray, wrist: np.ndarray, contact: int, lower: int, upper: int,
+            frames_per_s: float, config: SegmentConfig) -> Stroke:
+    """The stroke around one contact within frames [lower, upper] (halfway to its neighbours)."""
+    reach = int(round(config.max_half_span_s * frames_per_s))
+    lower, upper = max(lower, contact - reach), min(upper, contact + reach)
+    rest = speed < config.rest_fraction * speed[contact]
+    before = np.flatnonzero(rest[lower:contact])
+    after = np.flatnonzero(rest[contact + 1:upper + 1])
+    motion_start = lower + int(before[-1]) if before.size else lower
+    end = contact + 1 + int(after[0]) if after.size else upper
+    start = max(lower, motion_start - int(round(config.ready_s * frames_per_s)))
+    distance = np.linalg.norm(wrist[motion_start:contact + 1] - wrist[contact], axis=1)
+    top = motion_start + int(np.nanargmax(distance)) if np.isfinite(distance).any() else contact
+    bounds = (start, motion_start, top, contact, contact + 1, end + 1)
+    phases = tuple(Phase(name, a, b) for name, a, b in zip(PHASES, bounds[:-1], bounds[1:]))
+    return Stroke(start, contact, end + 1, float(speed[contact]), phases)

@@ -1,0 +1,72 @@
+"""Stroke classification and segmentation on the real shared data (skipped when it is absent)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tennis_coach.classify import PSOSVC
+from tennis_coach.classify.training import DEFAULT_MODEL, match_shots
+from tennis_coach.cli import main
+from tennis_coach.features import stroke_features
+from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
+from tennis_coach.segment import find_strokes
+
+DATA = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data").resolve()
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared real data absent: {DATA}")
+
+
+def test_movenet_shots_of_an_unseen_match_are_classified():
+    """Train on two matches, test on a third (leave-match-out, as the benchmark does)."""
+    shots = match_shots(DATA / "keypoints_movenet")
+    keep = np.isin(shots.matches, ["alcaraz", "dimitrov_thiem", "roland"])
+    X = np.stack([stroke_features(load_keypoints(p), hand)
+                  for p, hand, k in zip(shots.paths, shots.handedness, keep) if k])
+    y, matches = shots.labels[keep], shots.matches[keep]
+    test = matches == "roland"
+    model = PSOSVC(n_particles=4, n_iterations=3, random_state=0)
+    model.fit(X[~test], y[~test], groups=matches[~test])
+    assert np.mean(model.predict(X[test]) == y[test]) >= 0.85
+
+
+@pytest.mark.parametrize("clip, n_strokes", [("demo_forehand", 2), ("demo_serve", 1)])
+@pytest.mark.parametrize("slowmo", [4.0, 6.0])
+def test_rally_demos_have_the_strokes_counted_by_eye(clip, n_strokes, slowmo):
+    """Counted on contact sheets of every 5th frame: two forehands (contacts near frames 132
+    and 465) and one serve (contact near frame 405); the clips are slow motion."""
+    sequence = SkeletonSequence.from_mediapipe_json(
+        DATA / "rallies" / f"{clip}_pipeline.json", image_size=(852, 480))
+    assert len(find_strokes(sequence, "right", slowmo=slowmo)) == n_strokes
+
+
+def test_shipped_model_names_an_alphapose_serve(tmp_path):
+    """A source the model never saw (AlphaPose COCO-17 keypoints of a Federer serve)."""
+    if not DEFAULT_MODEL.is_file():
+        pytest.skip(f"shipped model {DEFAULT_MODEL} absent")
+    assert main(["analyze", str(DATA / "serves" / "federer_2.alphapose.json"),
+                 "-o", str(tmp_path), "--quiet"]) == 0
+    result = json.loads((tmp_path / "federer_2.alphapose.analysis.json").read_text())
+    assert [s["label"] for s in result["strokes"]] == ["serve"]
+
+
+def test_train_on_a_keypoint_folder_writes_model_and_card(tmp_path):
+    """`tennis-coach train` on class subfolders of keypoint files, then `analyze` with it."""
+    data = tmp_path / "shots"
+    for shot in sorted((DATA / "keypoints_movenet" / "roland" / "shots").glob("*.csv")):
+        label, number = shot.stem.rsplit("_", 1)
+        (data / label).mkdir(parents=True, exist_ok=True)
+        (data / label / f"{label}{int(number)}.csv").symlink_to(shot)
+    model = tmp_path / "model.joblib"
+    assert main(["train", str(data), "-o", str(model), "--particles", "3", "--iterations", "2",
+                 "--quiet"]) == 0
+    card = json.loads((tmp_path / "model.card.json").read_text())
+    assert card["data"]["n_clips"] == 64 and len(card["cv"]["fold_accuracy"]) == 5
+    assert card["cv"]["accuracy"] > 0.5  # 4 classes; 0.25 by chance
+    assert (tmp_path / "model.card.md").read_text().startswith("# Stroke classifier model card")
+    assert (tmp_path / "model.confusion.png").read_bytes()[:4] == b"\x89PNG"
+    clip = next((data / "serve").iterdir())
+    assert main(["analyze", str(clip), "-o", str(tmp_path), "--model", str(model),
+                 "--quiet"]) == 0

@@ -1,0 +1,114 @@
+"""Stroke segmentation on synthetic sequences whose strokes are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tennis_coach.features import body_frame, prepare
+from tennis_coach.kinematics import mirror
+from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.pose.skeleton import COCO17_JOINTS, JOINT_INDEX
+from tennis_coach.segment import PHASES, find_strokes
+
+FPS = 30.0
+CONTACTS_S = (1.5, 4.0, 6.5)
+STILL = {
+    "nose": (0.0, 1.35), "left_eye": (-0.05, 1.4), "right_eye": (0.05, 1.4),
+    "left_ear": (-0.1, 1.37), "right_ear": (0.1, 1.37),
+    "left_shoulder": (-0.4, 1.0), "right_shoulder": (0.4, 1.0),
+    "left_elbow": (-0.5, 0.55), "left_wrist": (-0.45, 0.15),
+    "left_hip": (-0.2, 0.0), "right_hip": (0.2, 0.0), "left_knee": (-0.25, -0.9),
+    "right_knee": (0.25, -0.9), "left_ankle": (-0.3, -1.8), "right_ankle": (0.3, -1.8),
+}
+
+
+def rally(contacts_s: tuple[float, ...] = CONTACTS_S, duration_s: float = 8.5,
+          slowmo: float = 1.0) -> SkeletonSequence:
+    """Right arm: a slow take-back, a fast swing through contact, a slow return, per stroke.
+
+    With `slowmo`, the same motion is played `slowmo` times slower at the same frame rate.
+    """
+    t = np.arange(int(duration_s * FPS * slowmo)) / (FPS * slowmo)  # real seconds
+
+    def ramp(x: np.ndarray) -> np.ndarray:  # smooth 0 -> 1 over x in [0, 1]
+        x = np.clip(x, 0, 1)
+        return x * x * (3 - 2 * x)
+
+    angle = np.full_like(t, -0.3)
+    for c in contacts_s:
+        angle += 0.8 * ramp((t - (c - 1.0)) / 0.8)  # backswing: arm goes back and up
+        angle -= 3.0 / (1 + np.exp(-(t - c) / 0.05))  # forward swing, fastest at contact
+        angle += 2.2 * ramp((t - (c + 0.3)) / 1.4)  # slow recovery to the ready position
+    shoulder = np.array(STILL["right_shoulder"])
+    arm = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    uv = {name: np.tile(xy, (len(t), 1)) for name, xy in STILL.items()}
+    uv["right_elbow"], uv["right_wrist"] = shoulder + 0.45 * arm, shoulder + 0.9 * arm
+    xy = np.stack([uv[name] for name in COCO17_JOINTS], axis=1) * 90.0
+    xy[..., 0] += 400
+    xy[..., 1] = 300 - xy[..., 1]
+    return SkeletonSequence.from_joint_arrays(xy, np.ones(xy.shape[:2]), COCO17_JOINTS, FPS,
+                                              image_size=(852, 480))
+
+
+def test_finds_each_stroke_at_its_contact():
+    strokes = find_strokes(rally(), "right")
+    assert len(strokes) == len(CONTACTS_S)
+    for found, contact_s in zip(strokes, CONTACTS_S):
+        assert abs(found.contact - contact_s * FPS) <= 2
+
+
+def test_phases_are_ordered_contiguous_and_cover_the_stroke():
+    for stroke in find_strokes(rally(), "right"):
+        assert [p.name for p in stroke.phases] == list(PHASES)
+        assert stroke.phases[0].start == stroke.start and stroke.phases[-1].end == stroke.end
+        for before, after in zip(stroke.phases, stroke.phases[1:]):
+            assert before.end == after.start and before.start <= before.end
+        contact = stroke.phases[PHASES.index("contact")]
+        assert (contact.start, contact.end) == (stroke.contact, stroke.contact + 1)
+        assert stroke.start < stroke.contact < stroke.end
+
+
+def test_backswing_ends_where_the_wrist_is_farthest_from_contact():
+    sequence = rally()
+    wrist = body_frame(prepare(sequence, "right"))[:, JOINT_INDEX["right_wrist"]]
+    for stroke in find_strokes(sequence, "right"):
+        backswing = stroke.phases[PHASES.index("backswing")]
+        forward = stroke.phases[PHASES.index("forward_swing")]
+        span = np.arange(backswing.start, stroke.contact + 1)
+        distance = np.linalg.norm(wrist[span] - wrist[stroke.contact], axis=1)
+        assert forward.start == span[np.argmax(distance)]
+        assert forward.end - forward.start < 0.5 * FPS  # the forward swing is the fast part
+
+
+def test_strokes_do_not_overlap():
+    strokes = find_strokes(rally(contacts_s=(1.5, 3.0, 4.5), duration_s=6.0), "right")
+    assert len(strokes) == 3
+    for before, after in zip(strokes, strokes[1:]):
+        assert before.end <= after.start
+
+
+@pytest.mark.parametrize("slowmo", [3.0, 5.0])
+def test_slow_motion_clip_with_its_factor_gives_the_same_strokes(slowmo):
+    strokes = find_strokes(rally(slowmo=slowmo), "right", slowmo=slowmo)
+    assert len(strokes) == len(CONTACTS_S)
+    for found, contact_s in zip(strokes, CONTACTS_S):
+        assert abs(found.contact - contact_s * FPS * slowmo) <= 2 * slowmo
+
+
+def test_left_hander_mirrored_gives_the_same_strokes():
+    right = find_strokes(rally(), "right")
+    left = find_strokes(mirror(rally()), "left")
+    assert [s.contact for s in left] == [s.contact for s in right]
+
+
+def test_a_still_player_has_no_stroke():
+    assert find_strokes(rally(contacts_s=()), "right") == []
+
+
+def test_to_dict_reports_frames_and_times():
+    sequence = rally()
+    first = find_strokes(sequence, "right")[0].to_dict(sequence)
+    assert first["contact_frame"] == round(first["contact_s"] * FPS)
+    assert [p["name"] for p in first["phases"]] == list(PHASES)
+    assert first["start_s"] <= first["contact_s"] <= first["end_s"]
