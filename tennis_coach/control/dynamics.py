@@ -21,9 +21,10 @@ Phi4 = -(m1 l_c1 + m2 a_th), negative as in the paper. With this C, H' - 2C is s
 (the property eq. 27 uses). H is symmetric positive definite for every th2 iff Phi2 > 0,
 Phi1 > Phi2 and (Phi1 - Phi2) Phi2 > Phi3^2 (the factorisation of eq. 37).
 
-The module-level functions take joint-last arrays (..., 2); `ModelTerms`, which the simulator
-uses, works on joint-first arrays (2, ...). Parameter fields may be arrays of shape (batch,)
-(`TwoLinkParams.stack`), so one simulation runs chains of different players at once.
+The module-level functions take joint-last arrays (..., 2); `ModelTerms`, which the controller
+and observer classes use, works on joint-first arrays (2, ...). The simulator's compiled kernel
+(`kernel.py`) has the same equations in scalar form. Parameter fields may be arrays of shape
+(batch,) (`TwoLinkParams.stack`), so one simulation runs chains of different players at once.
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ class Posture(NamedTuple):
 class ModelTerms(NamedTuple):
     """H and G of one model at one posture, shared by the controller, the observer and the plant.
 
-    Vectors here are joint-first, shape (2, ...), the simulator's layout (cheap row access).
+    Vectors here are joint-first, shape (2, ...) (cheap row access).
     """
 
     params: TwoLinkParams

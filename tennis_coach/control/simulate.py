@@ -1,30 +1,34 @@
 """Batched fixed-step RK4 simulation of the admitted, observer-based sliding-mode tracking loop.
 
 State per trajectory: joint angles and velocities, observer state z (eq. 20), admittance
-correction dth and its rate (eq. 54). The time loop is Python; every step is vectorised over the
-batch. The reference and human trajectories are evaluated at the RK4 stage times in chunks of
-steps, so memory does not grow with the duration beyond the recorded outputs.
+correction dth and its rate (eq. 54). The time loop is the compiled kernel of `kernel.py`
+(numba); this module turns the model's dataclasses into the kernel's per-trajectory tables and
+samples the reference, human and interaction-torque trajectories (any Python callable) on the
+RK4 half-step grid in numpy, in chunks of steps, so that memory does not grow with the duration
+beyond the recorded outputs. A disturbance that is an arbitrary Python callable of the state
+cannot run in the kernel: then the time loop runs here and the kernel evaluates each stage.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from tennis_coach.control import kernel
 from tennis_coach.control.admittance import Admittance, HumanCoupling
-from tennis_coach.control.disturbance import CoulombViscousFriction, Disturbance
-from tennis_coach.control.dynamics import (NOMINAL_SCALE, ModelTerms, Posture, TwoLinkParams,
+from tennis_coach.control.disturbance import (ConstantTorque, CoulombViscousFriction,
+                                              Disturbance)
+from tennis_coach.control.dynamics import (NOMINAL_SCALE, TwoLinkParams, joint_column,
                                            smallest_inertia_kgm2)
 from tennis_coach.control.observer import DisturbanceObserver
 from tennis_coach.control.smc import MismatchBounds, SlidingModeController
 from tennis_coach.control.trajectory import Trajectory, TrajectoryLike, as_trajectory
 
-CHUNK_STEPS = 250
-# Rows of the joint-first state (10, batch).
-ANGLE, VELOCITY, OBSERVER, CORRECTION, CORRECTION_RATE = (slice(i, i + 2) for i in range(0, 10, 2))
+# Input samples held at once: (half steps of a chunk) x (trajectories with their own inputs).
+CHUNK_SAMPLES = 2**18
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,31 +88,6 @@ class SimulationSettings:
         return int(np.floor(self.duration_s / self.step_s + 1e-9))
 
 
-class _Stage(NamedTuple):
-    """Inputs at one RK4 stage time, joint-first (2, batch or 1); human, interaction may be None."""
-
-    time_s: float
-    reference: tuple[np.ndarray, np.ndarray, np.ndarray]
-    human: tuple[np.ndarray, np.ndarray] | None
-    interaction_nm: np.ndarray | None
-
-
-class _Signals(NamedTuple):
-    """What one derivative evaluation computed besides the derivative, kept for the outputs."""
-
-    reference_rad: np.ndarray
-    desired_rad: np.ndarray
-    angle_rad: np.ndarray
-    velocity_rad_s: np.ndarray
-    acceleration_rad_s2: np.ndarray
-    sliding_rad_s: np.ndarray
-    torque_nm: np.ndarray
-    disturbance_nm: np.ndarray
-    estimate_nm: np.ndarray
-    interaction_nm: np.ndarray
-    nominal: ModelTerms
-
-
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Recorded outputs: `time_s` (time,), every other array (batch, time, 2)."""
@@ -150,85 +129,6 @@ class SimulationResult:
         return pd.DataFrame(columns)
 
 
-class _ClosedLoop:
-    """The derivative of the whole loop; holds the model and the precomputed mismatch bounds."""
-
-    def __init__(self, model: TrackingModel):
-        self.model = model
-        self.mismatch = MismatchBounds.between(model.plant, model.nominal)
-
-    def derivative(self, state: np.ndarray, stage: _Stage) -> tuple[np.ndarray, _Signals]:
-        """d(state)/dt for the joint-first state (10, batch), and the signals met on the way."""
-        model = self.model
-        angle, velocity = state[ANGLE], state[VELOCITY]
-        correction, correction_rate = state[CORRECTION], state[CORRECTION_RATE]
-        interaction = self._interaction(stage, angle, velocity)
-        correction_acc = model.admittance.acceleration(correction, correction_rate, interaction)
-        reference_angle, reference_velocity, reference_acc = stage.reference
-        desired = (reference_angle + correction, reference_velocity + correction_rate,
-                   reference_acc + correction_acc)
-        posture = Posture.of(angle)
-        nominal = ModelTerms.at(model.nominal, posture)
-        estimate = model.observer.estimate(state[OBSERVER], velocity)
-        torque, sliding = model.controller.torque(nominal, angle, velocity, desired, estimate,
-                                                  self.mismatch)
-        disturbance = self._disturbance(stage.time_s, angle, velocity)
-        acceleration = ModelTerms.at(model.plant, posture).forward_dynamics(
-            velocity, torque + disturbance)
-        observer_rate = model.observer.state_derivative(nominal, velocity, torque, estimate)
-        derivative = np.concatenate((velocity, acceleration, observer_rate, correction_rate,
-                                     correction_acc))
-        signals = _Signals(reference_angle, desired[0], angle, velocity, acceleration, sliding,
-                           torque, disturbance, estimate, interaction, nominal)
-        return derivative, signals
-
-    def _disturbance(self, time_s: float, angle: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """d from the model's callable, which takes and returns joint-last arrays."""
-        if self.model.disturbance is None:
-            return np.zeros_like(angle)
-        torque = np.asarray(self.model.disturbance(time_s, angle.T, velocity.T))
-        return (torque if torque.shape == angle.T.shape
-                else np.broadcast_to(torque, angle.T.shape)).T
-
-    def _interaction(self, stage: _Stage, angle: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """T_int: given, from the human's motion (eq. 55), or zero when the admittance is off."""
-        if stage.interaction_nm is not None:
-            return np.broadcast_to(stage.interaction_nm, angle.shape)
-        if stage.human is not None:
-            return self.model.coupling.torque(*stage.human, angle, velocity)
-        return np.zeros_like(angle)
-
-
-class _Recorder:
-    """Preallocated output arrays, filled every `record_every` steps."""
-
-    NAMES = [f.name for f in fields(SimulationResult) if f.name not in ("time_s", "joint_names")]
-
-    def __init__(self, n_records: int, n_batch: int):
-        self.arrays = {name: np.empty((n_records, 2, n_batch)) for name in self.NAMES}
-
-    def record(self, index: int, signals: _Signals) -> None:
-        out = self.arrays
-        lumped = signals.nominal.inverse_dynamics(signals.velocity_rad_s,
-                                                  signals.acceleration_rad_s2) - signals.torque_nm
-        for name, value in (("reference_rad", signals.reference_rad),
-                            ("desired_rad", signals.desired_rad),
-                            ("angle_rad", signals.angle_rad),
-                            ("velocity_rad_s", signals.velocity_rad_s),
-                            ("error_rad", signals.desired_rad - signals.angle_rad),
-                            ("sliding_rad_s", signals.sliding_rad_s),
-                            ("torque_nm", signals.torque_nm),
-                            ("disturbance_nm", signals.disturbance_nm),
-                            ("estimate_nm", signals.estimate_nm),
-                            ("lumped_disturbance_nm", lumped),
-                            ("interaction_nm", signals.interaction_nm)):
-            out[name][index] = value
-
-    def batch_first(self) -> dict[str, np.ndarray]:
-        return {name: np.ascontiguousarray(np.transpose(a, (2, 0, 1)))
-                for name, a in self.arrays.items()}
-
-
 def simulate(model: TrackingModel, reference: TrajectoryLike, *,
              human: TrajectoryLike | None = None,
              interaction_torque: TrajectoryLike | None = None,
@@ -249,57 +149,136 @@ def simulate(model: TrackingModel, reference: TrajectoryLike, *,
                      None if human is None else as_trajectory(human),
                      None if interaction_torque is None else as_trajectory(interaction_torque),
                      settings.step_s)
-    loop = _ClosedLoop(model)
+    start = inputs.sample(0, 0)
+    angle = start.reference_angle[0] if initial_angle_rad is None else initial_angle_rad
+    velocity = (start.reference_velocity[0] if initial_velocity_rad_s is None
+                else initial_velocity_rad_s)
+    n_batch = _batch_size(model, start, angle, velocity)
+    state = _initial_state(model, angle, velocity, n_batch)
+    _check_finite(state, 0.0)
     n_steps, every = settings.n_steps, settings.record_every
-    start = inputs.chunk(0, 0)
-    angle = start.reference[0][0].T if initial_angle_rad is None else initial_angle_rad
-    velocity = start.reference[1][0].T if initial_velocity_rad_s is None else initial_velocity_rad_s
-    state = _initial_state(model, angle, velocity, _batch_size(model, start, angle, velocity))
-    recorder = _Recorder(n_steps // every + 1, state.shape[1])
-    with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below instead
-        _integrate(loop, inputs, state, settings, recorder)
-    outputs = recorder.batch_first()
+    outputs = np.empty((len(kernel.SIGNALS), n_batch, n_steps // every + 1, 2))
+    tables, options = _tables(model, n_batch), _options(model, settings)
+    chunk = _chunk_steps(start)
+    if _in_kernel(model.disturbance):
+        _integrate(state, inputs, chunk, tables, options, n_steps, outputs)
+    else:
+        _integrate_callable(model.disturbance, state, inputs, chunk, tables, options, n_steps,
+                            outputs)
+    arrays = dict(zip(kernel.SIGNALS, outputs))
     model.observer.check_condition(model.nominal,
-                                   float(np.abs(outputs["velocity_rad_s"][..., 1]).max()))
+                                   float(np.abs(arrays["velocity_rad_s"][..., 1]).max()))
     return SimulationResult(time_s=np.arange(n_steps // every + 1) * every * settings.step_s,
-                            joint_names=model.plant.joint_names, **outputs)
+                            joint_names=model.plant.joint_names, **arrays)
 
 
-def _integrate(loop: _ClosedLoop, inputs: _Inputs, state: np.ndarray,
-               settings: SimulationSettings, recorder: _Recorder) -> None:
-    """Classical RK4 with a fixed step, recording the outputs of every `record_every`-th step."""
-    n_steps, every, step = settings.n_steps, settings.record_every, settings.step_s
+def _integrate(state: np.ndarray, inputs: _Inputs, chunk: int, tables: kernel.Tables,
+               options: kernel.Options, n_steps: int, outputs: np.ndarray) -> None:
+    """All steps in the kernel, one call per chunk of steps (whose inputs are sampled first)."""
+    diverged = np.full(state.shape[0], -1, dtype=np.int64)
+    first = 0
+    while True:
+        stop = min(first + chunk, n_steps)
+        kernel.integrate(state, first, stop, stop == n_steps, inputs.sample(first, stop), tables,
+                         options, outputs, diverged)
+        if np.any(diverged >= 0):
+            raise _diverged(diverged[diverged >= 0].min() * options.step_s)
+        if stop == n_steps:
+            return
+        first = stop
+
+
+def _integrate_callable(disturbance: Disturbance, state: np.ndarray, inputs: _Inputs,
+                        chunk: int, tables: kernel.Tables, options: kernel.Options, n_steps: int,
+                        outputs: np.ndarray) -> None:
+    """The same RK4 for a disturbance that is a Python callable of the state, which the kernel
+    cannot call: the time loop runs here, the kernel evaluates each stage of the whole batch."""
+    step, every = options.step_s, options.record_every
+    slopes = np.empty((4,) + state.shape)
+    signals = np.empty((state.shape[0], len(kernel.SIGNALS), 2))
+    at_stage = state.copy()
     for n in range(n_steps + 1):
-        if n % CHUNK_STEPS == 0:
-            _check_finite(state, n * step)
-            chunk_start = n
-            stages = inputs.chunk(n, min(n + CHUNK_STEPS, n_steps))
-        k = 2 * (n - chunk_start)
-        slope1, signals = loop.derivative(state, stages.at(k))
-        if n % every == 0:
-            recorder.record(n // every, signals)
-        if n == n_steps:
-            break
-        slope2 = loop.derivative(state + 0.5 * step * slope1, stages.at(k + 1))[0]
-        slope3 = loop.derivative(state + 0.5 * step * slope2, stages.at(k + 1))[0]
-        slope4 = loop.derivative(state + step * slope3, stages.at(k + 2))[0]
-        state = state + (step / 6.0) * (slope1 + 2.0 * (slope2 + slope3) + slope4)
-    _check_finite(state, n_steps * step)
+        if n % chunk == 0:
+            first, samples = n, inputs.sample(n, min(n + chunk, n_steps))
+        k = 2 * (n - first)
+        for i, (weight, half_step) in enumerate(((0.0, k), (0.5 * step, k + 1),
+                                                 (0.5 * step, k + 1), (step, k + 2))):
+            if i > 0:
+                kernel.stage_state(state.ravel(), slopes[i - 1].ravel(), weight, at_stage.ravel())
+            torque = _call_disturbance(disturbance, (2 * first + half_step) * (0.5 * step),
+                                       state if i == 0 else at_stage)
+            kernel.derivatives(state if i == 0 else at_stage, half_step, torque, samples,
+                               tables, options, slopes[i], signals)
+            if i == 0 and n % every == 0:
+                outputs[:, :, n // every] = signals.transpose(1, 0, 2)
+            if n == n_steps:
+                return
+        if not kernel.rk4_update(state.ravel(), slopes.reshape(4, -1), step):
+            raise _diverged((n + 1) * step)
 
 
-class _StageInputs(NamedTuple):
-    """Inputs on the half-step grid of one chunk; `at(k)` gives half-step k of the chunk."""
+def _call_disturbance(disturbance: Disturbance, time_s: float, state: np.ndarray) -> np.ndarray:
+    """d from the model's callable, which takes and returns joint-last arrays (batch, 2)."""
+    torque = np.asarray(disturbance(time_s, state[:, 0:2], state[:, 2:4]), dtype=float)
+    return np.array(np.broadcast_to(torque, (state.shape[0], 2)), order="C")
 
-    times_s: np.ndarray
-    reference: list[np.ndarray]
-    human: list[np.ndarray] | None
-    interaction_nm: list[np.ndarray] | None
 
-    def at(self, k: int) -> _Stage:
-        return _Stage(float(self.times_s[k]), (self.reference[0][k], self.reference[1][k],
-                                               self.reference[2][k]),
-                      None if self.human is None else (self.human[0][k], self.human[1][k]),
-                      None if self.interaction_nm is None else self.interaction_nm[0][k])
+def _in_kernel(disturbance: Disturbance | None) -> bool:
+    """True for the disturbances the kernel computes itself (eq. 49, a constant, none)."""
+    return disturbance is None or type(disturbance) in (CoulombViscousFriction, ConstantTorque)
+
+
+def _per_trajectory(values: Any, n_batch: int, per_joint: int = 0) -> np.ndarray:
+    """A value shared by the batch or one per trajectory, as a C-contiguous float array
+    (batch,), or (batch, per_joint) for per-joint values."""
+    shape = (n_batch, per_joint) if per_joint else (n_batch,)
+    return np.array(np.broadcast_to(np.asarray(values, dtype=float), shape), order="C")
+
+
+def _chain_table(params: TwoLinkParams, n_batch: int) -> kernel.Chain:
+    gravity = params.gravity_mps2
+    return kernel.Chain(*(_per_trajectory(v, n_batch) for v in (
+        params.phi1_kgm2, params.phi2_kgm2, params.phi3_kgm2, gravity * params.phi4_kgm,
+        gravity * params.distal_moment_kgm)))
+
+
+def _tables(model: TrackingModel, n_batch: int) -> kernel.Tables:
+    """The model's per-trajectory constants, in the kernel's layout."""
+    controller, mismatch = model.controller, MismatchBounds.between(model.plant, model.nominal)
+    fixed = controller.switching_gain_nm
+    # max |dG| + |dd|max of eq. 31, joint-first (2, 1 or batch) as MismatchBounds gives it
+    offset = mismatch.gravity_nm + joint_column(controller.disturbance_bound_nm)
+    gains = kernel.Gains(
+        surface=_per_trajectory(controller.surface_gain_per_s, n_batch, 2),
+        fixed_switching=_per_trajectory(0.0 if fixed is None else fixed, n_batch, 2),
+        inertia_bound=np.column_stack([_per_trajectory(v, n_batch)
+                                       for v in mismatch.inertia_kgm2]),
+        coriolis_bound=_per_trajectory(mismatch.coriolis_kgm2, n_batch),
+        switching_offset=_per_trajectory(offset.T, n_batch, 2),
+        observer=_per_trajectory(model.observer.gain, n_batch))
+    disturbance = model.disturbance
+    friction = disturbance if isinstance(disturbance, CoulombViscousFriction) else None
+    load = kernel.Load(
+        coulomb=_per_trajectory(0.0 if friction is None else friction.coulomb_nm, n_batch, 2),
+        viscous=_per_trajectory(0.0 if friction is None else friction.viscous_nms_per_rad,
+                                n_batch, 2),
+        constant=_per_trajectory(disturbance.torque_nm if isinstance(disturbance, ConstantTorque)
+                                 else 0.0, n_batch, 2))
+    admittance, coupling = model.admittance, model.coupling
+    compliance = kernel.Compliance(*(_per_trajectory(v, n_batch, 2) for v in (
+        admittance.inertia_kgm2, admittance.damping_nms_per_rad, admittance.stiffness_nm_per_rad,
+        admittance.torque_gain, coupling.stiffness_nm_per_rad, coupling.damping_nms_per_rad)))
+    return kernel.Tables(_chain_table(model.plant, n_batch), _chain_table(model.nominal, n_batch),
+                         gains, load, compliance)
+
+
+def _options(model: TrackingModel, settings: SimulationSettings) -> kernel.Options:
+    controller = model.controller
+    return kernel.Options(step_s=float(settings.step_s), record_every=int(settings.record_every),
+                          saturation=controller.switching == "saturation",
+                          boundary_layer=float(controller.boundary_layer_rad_s),
+                          fixed_switching=controller.switching_gain_nm is not None,
+                          observer_enabled=bool(model.observer.enabled))
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,39 +290,53 @@ class _Inputs:
     interaction: Trajectory | None
     step_s: float
 
-    def chunk(self, start_step: int, stop_step: int) -> _StageInputs:
-        """Inputs at the RK4 stage times t_n, t_n + h/2, t_n + h of steps start..stop."""
+    def sample(self, start_step: int, stop_step: int) -> kernel.Inputs:
+        """Inputs at the RK4 stage times t_n, t_n + h/2, t_n + h of steps start..stop, each of
+        shape (2 (stop - start) + 1, batch or 1, 2)."""
         times = np.arange(2 * start_step, 2 * stop_step + 1) * (0.5 * self.step_s)
-        return _StageInputs(times, _joint_first(self.reference.evaluate(times, 2)),
-                            None if self.human is None
-                            else _joint_first(self.human.evaluate(times, 1)),
-                            None if self.interaction is None
-                            else _joint_first(self.interaction.evaluate(times, 0)))
+        reference = self.reference.evaluate(times, 2)
+        human = [_ABSENT] * 2 if self.human is None else self.human.evaluate(times, 1)
+        interaction = (_ABSENT if self.interaction is None
+                       else self.interaction.evaluate(times, 0)[0])
+        return kernel.Inputs(*(_kernel_array(a) for a in (*reference[:3], *human[:2],
+                                                          interaction)))
 
 
-def _joint_first(values: list[np.ndarray]) -> list[np.ndarray]:
-    """(time, batch, 2) -> (time, 2, batch), so that [k] is a joint-first stage input."""
-    return [np.ascontiguousarray(np.swapaxes(v, 1, 2)) for v in values]
+def _chunk_steps(samples: kernel.Inputs) -> int:
+    """Steps per chunk: CHUNK_SAMPLES / 2 for inputs shared by the batch, fewer for inputs given
+    per trajectory (`samples`: any chunk's, only their batch dimension counts)."""
+    return max(1, CHUNK_SAMPLES // (2 * max(a.shape[1] for a in samples)))
+
+
+_ABSENT = np.zeros((0, 1, 2))
+
+
+def _kernel_array(values: np.ndarray) -> np.ndarray:
+    """A C-contiguous, writeable float64 array: the one layout the kernel is compiled for."""
+    array = np.ascontiguousarray(values, dtype=np.float64)
+    return array if array.flags.writeable else array.copy()
 
 
 class SimulationDivergedError(ArithmeticError):
     """The state left the floating-point range: the step is too long for the loop's rates."""
 
 
+def _diverged(time_s: float) -> SimulationDivergedError:
+    return SimulationDivergedError(
+        f"the simulation diverged before t = {time_s:g} s: use a shorter step_s, or gains "
+        "that suit this chain (TrackingModel.for_chain scales the paper's)")
+
+
 def _check_finite(state: np.ndarray, time_s: float) -> None:
     if not np.all(np.isfinite(state)):
-        raise SimulationDivergedError(
-            f"the simulation diverged before t = {time_s:g} s: use a shorter step_s, or gains "
-            "that suit this chain (TrackingModel.for_chain scales the paper's)")
+        raise _diverged(time_s)
 
 
-def _batch_size(model: TrackingModel, first: _StageInputs, angle_rad: np.ndarray,
+def _batch_size(model: TrackingModel, first: kernel.Inputs, angle_rad: np.ndarray,
                 velocity_rad_s: np.ndarray) -> int:
     """The batch implied by the inputs', initial state's and parameters' leading dimensions."""
-    shapes = [first.reference[0].shape[2:], np.shape(angle_rad)[:-1],
-              np.shape(velocity_rad_s)[:-1]]
-    shapes += [] if first.human is None else [first.human[0].shape[2:]]
-    shapes += [] if first.interaction_nm is None else [first.interaction_nm[0].shape[2:]]
+    shapes = [a.shape[1:2] for a in first if a.shape[0] > 0]
+    shapes += [np.shape(angle_rad)[:-1], np.shape(velocity_rad_s)[:-1]]
     shapes += [np.shape(getattr(model.plant, f.name)) for f in fields(TwoLinkParams)
                if f.name.startswith("phi")]
     shapes += [np.shape(getattr(model.admittance, f.name))[:-1] for f in fields(Admittance)
@@ -354,9 +347,9 @@ def _batch_size(model: TrackingModel, first: _StageInputs, angle_rad: np.ndarray
 
 def _initial_state(model: TrackingModel, angle_rad: np.ndarray, velocity_rad_s: np.ndarray,
                    n_batch: int) -> np.ndarray:
-    """Angles and velocities, z = -p(th') so that d-hat(0) = 0, and no correction."""
-    state = np.zeros((10, n_batch))
-    state[ANGLE] = np.broadcast_to(angle_rad, (n_batch, 2)).T
-    state[VELOCITY] = np.broadcast_to(velocity_rad_s, (n_batch, 2)).T
-    state[OBSERVER] = -model.observer.auxiliary(state[VELOCITY])
+    """(batch, 10): angles and velocities, z = -p(th') so that d-hat(0) = 0, no correction."""
+    state = np.zeros((n_batch, kernel.STATE_SIZE))
+    state[:, 0:2] = np.broadcast_to(angle_rad, (n_batch, 2))
+    state[:, 2:4] = np.broadcast_to(velocity_rad_s, (n_batch, 2))
+    state[:, 4:6] = -model.observer.auxiliary(state[:, 2:4].T).T
     return state

@@ -36,10 +36,13 @@ class Sinusoid:
         frequency = np.asarray(self.frequency_rad_s, dtype=float)
         argument = frequency * np.asarray(times_s, dtype=float)[:, None, None] + self.phase_rad
         amplitude = np.asarray(self.amplitude, dtype=float)
-        derivatives = [np.asarray(self.offset) + amplitude * np.sin(argument),
-                       amplitude * frequency * np.cos(argument),
-                       -amplitude * frequency**2 * np.sin(argument)]
-        return derivatives[: order + 1]
+        sine = np.sin(argument)
+        derivatives = [np.asarray(self.offset) + amplitude * sine]
+        if order >= 1:
+            derivatives.append(amplitude * frequency * np.cos(argument))
+        if order >= 2:
+            derivatives.append(-amplitude * frequency**2 * sine)
+        return derivatives
 
 
 # The paper's desired trajectories:
