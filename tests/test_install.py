@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY_MODULES = ("mediapipe", "torch", "matplotlib", "cv2", "sklearn", "scipy")
+HEAVY_MODULES = ("mediapipe", "torch", "matplotlib", "cv2", "sklearn", "scipy", "numba")
 
 
 def test_cv2_is_the_headless_build():
