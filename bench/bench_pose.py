@@ -199,36 +199,52 @@ def pose_command(clip: Path, outdir: Path) -> float:
     return probe(clip).n_frames / (time.perf_counter() - started)
 
 
-def speed(repeats: int = 5) -> dict:
+def speed_ratio(clip: Path, repeats: int) -> dict:
+    """Median over interleaved runs of (pose command fps) / (bare loop fps) on one clip."""
     import tempfile
 
-    from tennis_coach.foreground import RegionGrower
-    from tennis_coach.video import iter_frames
-
-    clip = require_shared_data() / "strokes7" / "forehand" / "forehand1.mp4"
-    ratios, bare, ours = [], [], []
+    bare, ours = [], []
     with tempfile.TemporaryDirectory() as tmp:
         pose_command(clip, Path(tmp))  # warm-up (imports, model load)
         for _ in range(repeats):
-            b = bare_loop(clip)
-            o = pose_command(clip, Path(tmp))
-            bare.append(b)
-            ours.append(o)
-            ratios.append(o / b)
+            bare.append(bare_loop(clip))
+            ours.append(pose_command(clip, Path(tmp)))
+    ratios = [o / b for o, b in zip(ours, bare)]
+    print(f"{clip.name}: pose command / bare loop, frames per second: median ratio "
+          f"{np.median(ratios):.3f} over {repeats} interleaved runs "
+          f"(bare {np.median(bare):.1f} fps, ours {np.median(ours):.1f} fps)")
+    return {"bare_loop_fps": bare, "pose_command_fps": ours, "ratios": ratios,
+            "ratio_median": float(np.median(ratios))}
+
+
+def region_growing_ms(clip: Path) -> float:
+    """Median region-growing time per frame, seeded by the cached skeleton of the clip."""
+    from tennis_coach.foreground import RegionGrower
+    from tennis_coach.pipeline import landmark_joints
+    from tennis_coach.video import iter_frames
+
     frames = [f.image for f in iter_frames(clip)]
+    skeleton = extract_skeleton(clip).skeleton
+    joints = [{n: skeleton.xy[i, j] for j, n in enumerate(skeleton.joint_names)
+               if skeleton.confidence[i, j] > 0.5} for i in range(skeleton.n_frames)]
     grower = RegionGrower()
     grower.prime(frames[:15])
     times = []
-    for image in frames * 3:
-        t0 = time.perf_counter()
-        grower.process(image)
-        times.append((time.perf_counter() - t0) * 1000)
-    results = {"bare_loop_fps": bare, "pose_command_fps": ours,
-               "ratio_median": float(np.median(ratios)), "ratios": ratios,
-               "region_growing_ms_median": float(np.median(times))}
-    print(f"pose command / bare loop, frames per second: median ratio "
-          f"{results['ratio_median']:.3f} over {repeats} interleaved runs "
-          f"(bare {np.median(bare):.1f} fps, ours {np.median(ours):.1f} fps)")
+    for _ in range(3):
+        for image, seeds in zip(frames, [None] + joints[:-1]):
+            t0 = time.perf_counter()
+            grower.process(image, seeds)
+            times.append((time.perf_counter() - t0) * 1000)
+    return float(np.median(times))
+
+
+def speed() -> dict:
+    data = require_shared_data()
+    short = data / "strokes7" / "forehand" / "forehand1.mp4"  # 2 s, 852x480
+    long = data / "rallies" / "demo_forehand.mp4"  # 647 frames, 852x480
+    results = {"short_clip": speed_ratio(short, repeats=5),
+               "long_clip": speed_ratio(long, repeats=3),
+               "region_growing_ms_median": region_growing_ms(short)}
     print(f"region growing: {results['region_growing_ms_median']:.2f} ms per 852x480 frame")
     return results
 

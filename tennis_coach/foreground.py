@@ -138,6 +138,8 @@ class RegionGrower:
         if self._previous_box is not None:
             x0, y0, x1, y1 = (np.array(self._previous_box) / scale).astype(int)
             away[max(y0, 0):y1 + 1, max(x0, 0):x1 + 1] = False
+        if not away.any():  # the player fills the frame: nothing to judge the model by
+            return False
         return bool((diff[away] > self.config.grow_threshold).mean() < self.config.trust_fraction)
 
     def _motion(self, lab: np.ndarray) -> np.ndarray | None:
