@@ -170,51 +170,63 @@ def foreground(config=None) -> dict:
     return {"iou_per_clip": per_clip, "iou_median": overall}
 
 
-def bare_loop(clip: Path) -> float:
-    """Frames per second of OpenCV decoding plus MediaPipe on full frames."""
+def bare_loop(clip: Path) -> tuple[float, float]:
+    """OpenCV decoding plus MediaPipe on full frames: (frames per second with the model
+    loading, frames per second of the loop alone)."""
     import cv2
 
     from tennis_coach.pose.mediapipe_backend import BlazePose
 
+    started = time.perf_counter()
     capture = cv2.VideoCapture(str(clip))
     n = 0
-    started = time.perf_counter()
     with BlazePose() as pose:
+        loop_started = time.perf_counter()
         while True:
             ok, image = capture.read()
             if not ok:
                 break
             pose.process(image)
             n += 1
-    return n / (time.perf_counter() - started)
+        ended = time.perf_counter()
+    return n / (ended - started), n / (ended - loop_started)
 
 
-def pose_command(clip: Path, outdir: Path) -> float:
-    """Frames per second of the whole `tennis-coach pose` command (without --video)."""
+def pose_command(clip: Path, outdir: Path) -> tuple[float, float]:
+    """`tennis-coach pose` (without --video): (frames per second of the whole command, of its
+    frame loop as its summary reports it)."""
+    import contextlib
+    import io
+    import json
+
     from tennis_coach.cli import main
     from tennis_coach.video import probe
 
     started = time.perf_counter()
-    assert main(["pose", str(clip), "-o", str(outdir), "--quiet"]) == 0
-    return probe(clip).n_frames / (time.perf_counter() - started)
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["pose", str(clip), "-o", str(outdir), "--quiet"]) == 0
+    whole = probe(clip).n_frames / (time.perf_counter() - started)
+    summary = json.loads((outdir / f"{clip.stem}.summary.json").read_text())
+    return whole, summary["frames_per_s"]
 
 
 def speed_ratio(clip: Path, repeats: int) -> dict:
-    """Median over interleaved runs of (pose command fps) / (bare loop fps) on one clip."""
+    """Medians over interleaved runs of our frames per second over the bare loop's."""
     import tempfile
 
-    bare, ours = [], []
+    runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        pose_command(clip, Path(tmp))  # warm-up (imports, model load)
+        pose_command(clip, Path(tmp))  # warm-up (imports, model files in the page cache)
         for _ in range(repeats):
-            bare.append(bare_loop(clip))
-            ours.append(pose_command(clip, Path(tmp)))
-    ratios = [o / b for o, b in zip(ours, bare)]
-    print(f"{clip.name}: pose command / bare loop, frames per second: median ratio "
-          f"{np.median(ratios):.3f} over {repeats} interleaved runs "
-          f"(bare {np.median(bare):.1f} fps, ours {np.median(ours):.1f} fps)")
-    return {"bare_loop_fps": bare, "pose_command_fps": ours, "ratios": ratios,
-            "ratio_median": float(np.median(ratios))}
+            runs.append((bare_loop(clip), pose_command(clip, Path(tmp))))
+    whole = [ours[0] / bare[0] for bare, ours in runs]
+    loop = [ours[1] / bare[1] for bare, ours in runs]
+    print(f"{clip.name}: whole command / bare loop with model loading: median ratio "
+          f"{np.median(whole):.3f}; frame loop / bare frame loop: {np.median(loop):.3f} "
+          f"({repeats} interleaved runs; bare {np.median([b[0] for b, _ in runs]):.1f} fps)")
+    return {"runs": runs, "whole_command_ratio_median": float(np.median(whole)),
+            "frame_loop_ratio_median": float(np.median(loop)), "whole_ratios": whole,
+            "loop_ratios": loop}
 
 
 def region_growing_ms(clip: Path) -> float:

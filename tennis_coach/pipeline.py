@@ -128,19 +128,19 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     info = probe(path)
     frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
                                   options.max_side_px))
-    first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
-    total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
-             if info.n_frames else None)
-    bar = _progress_bar(total, progress, Path(path).name)
-    scale = first[0].scale
-    grower = RegionGrower(options.foreground)
-    grower.prime([f.image for f in first])
-    tracker = CropTracker((first[0].image.shape[1], first[0].image.shape[0]),
-                          options.crop_margin, options.min_crop_px)
-    landmarks, boxes, used_crop, fg_ms, times, indices = [], [], [], [], [], []
-    joints = None
-    started = time.perf_counter()
-    with BlazePose(options.min_detection_confidence) as pose:
+    with BlazePose(options.min_detection_confidence) as pose:  # loads while frames decode
+        first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
+        total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
+                 if info.n_frames else None)
+        bar = _progress_bar(total, progress, Path(path).name)
+        scale = first[0].scale
+        grower = RegionGrower(options.foreground)
+        grower.prime([f.image for f in first])
+        tracker = CropTracker((first[0].image.shape[1], first[0].image.shape[0]),
+                              options.crop_margin, options.min_crop_px)
+        landmarks, boxes, used_crop, fg_ms, times, indices = [], [], [], [], [], []
+        joints = None
+        started = time.perf_counter()
         for frame in chain(first, frames):
             crop = None
             if options.use_crop:

@@ -92,7 +92,8 @@ class BlazePose:
         return Landmarks(points)
 
     def close(self) -> None:
-        self._pose.close()
+        with _quiet_native_stderr():  # a graph closed before its first frame still logs
+            self._pose.close()
 
     def __enter__(self) -> "BlazePose":
         return self
