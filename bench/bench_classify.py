@@ -2,6 +2,7 @@
 
     python bench/bench_classify.py strokes7   # video pipeline, 7 classes, block 5-fold CV
     python bench/bench_classify.py movenet    # MoveNet shots, 4 classes, leave-one-match-out
+    python bench/bench_classify.py movenet-pairs  # the same without a handedness flag
     python bench/bench_classify.py thetis     # THETIS 225-value vectors, 12 classes
     python bench/bench_classify.py grid       # PSO vs GridSearchCV, same folds, same budget
     python bench/bench_classify.py torch      # 1D-CNN vs PSOSVC, same folds (needs torch)
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from scipy.io import loadmat
-from sklearn.model_selection import GridSearchCV, LeaveOneGroupOut, StratifiedKFold
+from sklearn.model_selection import GridSearchCV, StratifiedKFold
 from sklearn.svm import SVC
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -50,8 +51,10 @@ MOVENET_OPTIONS = TrainingOptions(n_particles=6, n_iterations=5)
 # ----- data ------------------------------------------------------------------------------------
 def strokes7() -> tuple[list, np.ndarray, np.ndarray]:
     """Raw skeletons, labels and block folds of the 140 strokes7 clips (from the pose cache)."""
-    dataset = discover(require_shared_data() / "strokes7")
-    skeletons = load_skeletons(dataset, CACHE)
+    dataset, skeletons, skipped = load_skeletons(discover(require_shared_data() / "strokes7"),
+                                                 CACHE)
+    if skipped:
+        print(f"skipped clips: {skipped}")
     return skeletons, dataset.labels, block_groups(dataset.labels, dataset.clip_numbers, 5)
 
 
@@ -110,20 +113,23 @@ def cmd_strokes7() -> dict:
 
 
 def cmd_movenet() -> dict:
-    """Leave-one-match-out, two ways: the coach's per-match handedness flag (nadal left), and
-    handedness-free (mirror pairs, the shipped model's way)."""
+    """Leave-one-match-out with the coach's per-match handedness flag (nadal left-handed)."""
     skeletons, y, matches, hands = movenet()
-    out = {}
-    for name, X, model in (
-            ("per-match handedness flag", flagged_features(skeletons, hands),
-             psosvc(MOVENET_OPTIONS)),
-            ("handedness-free mirror pairs", pair_matrix(skeletons, progress=True),
-             MOVENET_OPTIONS.estimator())):
-        cv = grouped_cv(model, X, y, matches)
-        scores = report(f"keypoints_movenet leave-one-match-out, {name}", cv)
-        print("recall: " + ", ".join(f"{k} {v:.2f}" for k, v in scores["recall"].items()))
-        out[name] = scores
-    return out
+    cv = grouped_cv(psosvc(MOVENET_OPTIONS), flagged_features(skeletons, hands), y, matches)
+    scores = report("keypoints_movenet leave-one-match-out, per-match handedness flag", cv)
+    print("recall: " + ", ".join(f"{k} {v:.2f}" for k, v in scores["recall"].items()))
+    return scores
+
+
+def cmd_movenet_pairs() -> dict:
+    """Leave-one-match-out without any handedness flag: mirror pairs, as the shipped model.
+
+    Twice the training rows: a smaller swarm (4 particles x 3 iterations) keeps it in minutes.
+    """
+    skeletons, y, matches, _ = movenet()
+    options = TrainingOptions(n_particles=4, n_iterations=3)
+    cv = grouped_cv(options.estimator(), pair_matrix(skeletons, progress=True), y, matches)
+    return report("keypoints_movenet leave-one-match-out, handedness-free mirror pairs", cv)
 
 
 def cmd_thetis() -> dict:
@@ -148,17 +154,19 @@ def cmd_thetis() -> dict:
     return out
 
 
-def grid_search(options: TrainingOptions) -> GridSearchCV:
-    """GridSearchCV over PSOSVC's default bounds with as many points as the swarm evaluates
-    (n_particles values of C x n_iterations values of gamma), one fold per group.
+class GridSVC(PSOSVC):
+    """PSOSVC with the swarm replaced by GridSearchCV: the same box, folds, cost and final
+    (calibrated) model, n_particles values of log10 C x n_iterations values of log10 gamma,
+    i.e. as many cost evaluations as the swarm."""
 
-    Inside an outer fold PSOSVC uses GroupKFold over the (at most 5) training groups, i.e. one
-    fold per group: the grid search scores its points on exactly those folds.
-    """
-    bounds = PSOSVC()
-    grid = {"svc__C": np.logspace(*bounds.log10_C_bounds, options.n_particles),
-            "svc__gamma": np.logspace(*bounds.log10_gamma_bounds, options.n_iterations)}
-    return GridSearchCV(svc_pipeline(1.0, 1.0), grid, cv=LeaveOneGroupOut(), n_jobs=1)
+    def _search(self, X, y, folds, seed):
+        low, high = self._bounds()
+        grid = {"svc__C": np.logspace(low[0], high[0], self.n_particles),
+                "svc__gamma": np.logspace(low[1], high[1], self.n_iterations)}
+        search = GridSearchCV(svc_pipeline(1.0, 1.0), grid, cv=folds, n_jobs=1).fit(X, y)
+        best = np.log10([search.best_params_["svc__C"], search.best_params_["svc__gamma"]])
+        cost = 1.0 - search.best_score_
+        return best, cost, [cost], len(search.cv_results_["params"])
 
 
 def cmd_grid() -> dict:
@@ -176,7 +184,8 @@ def cmd_grid() -> dict:
     datasets["thetis"] = (Xt, yt, stratified_groups(yt), False, OPTIONS)
     out = {}
     for name, (X, y, groups, pairs, options) in datasets.items():
-        pso, grid = psosvc(options), grid_search(options)
+        pso = psosvc(options)
+        grid = GridSVC(**pso.get_params())
         if pairs:
             pso, grid = MirrorAveragedClassifier(pso), MirrorAveragedClassifier(grid)
         pso_cv, grid_cv = grouped_cv(pso, X, y, groups), grouped_cv(grid, X, y, groups)
@@ -191,27 +200,32 @@ def cmd_grid() -> dict:
 
 
 def cmd_torch() -> dict:
-    """The 1D-CNN on the per-frame channels against PSOSVC on the vectors, same folds, both
-    trained on mirror pairs."""
+    """The 1D-CNN on the per-frame channels against PSOSVC on the vectors, on the same folds:
+    strokes7 with mirror pairs (as the shipped model), keypoints_movenet with the per-match
+    handedness flag (as `movenet`)."""
     from tennis_coach.classify.sequence_model import SequenceCNNClassifier
 
     config = FeatureConfig(n_samples=32)
-    cases = []
+    out = {}
     if (CACHE / "strokes7").is_dir():
         skeletons, y, groups = strokes7()
-        cases.append(("strokes7", skeletons, y, groups))
-    skeletons, y, matches, _ = movenet()
-    cases.append(("movenet", skeletons, y, matches))
-    out = {}
-    for name, skeletons, y, groups in cases:
-        vectors = pair_matrix(skeletons, progress=True)
         sequences = np.stack([[stroke_channels(seq, "right", config=config).to_numpy()
                                for seq in (s, mirror(s))] for s in skeletons])
         cnn = MirrorAveragedClassifier(SequenceCNNClassifier(random_state=SEED))
-        options = OPTIONS if name == "strokes7" else MOVENET_OPTIONS
-        out[name] = {"psosvc": report(f"{name} PSOSVC",
-                                      grouped_cv(options.estimator(), vectors, y, groups)),
-                     "cnn": report(f"{name} 1D-CNN", grouped_cv(cnn, sequences, y, groups))}
+        vectors = pair_matrix(skeletons, progress=True)
+        out["strokes7"] = {
+            "psosvc": report("strokes7 PSOSVC", grouped_cv(OPTIONS.estimator(), vectors, y,
+                                                           groups)),
+            "cnn": report("strokes7 1D-CNN", grouped_cv(cnn, sequences, y, groups))}
+    skeletons, y, matches, hands = movenet()
+    sequences = np.stack([stroke_channels(s, h, config=config).to_numpy()
+                          for s, h in zip(skeletons, hands)])
+    cnn = SequenceCNNClassifier(random_state=SEED)
+    out["movenet"] = {
+        "psosvc": report("movenet PSOSVC", grouped_cv(psosvc(MOVENET_OPTIONS),
+                                                      flagged_features(skeletons, hands), y,
+                                                      matches)),
+        "cnn": report("movenet 1D-CNN", grouped_cv(cnn, sequences, y, matches))}
     return out
 
 
@@ -251,20 +265,21 @@ def cmd_segment() -> dict:
         if not cache.exists():
             extract_skeleton(video, progress=True).skeleton.save(cache)
         skeleton = load_keypoints(cache)
-        found = {slowmo: [int(skeleton.frame_index[s.contact])
-                          for s in find_strokes(skeleton, "auto", slowmo=slowmo)]
-                 for slowmo in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)}
-        labels = [s.label for s in analyze(cache, slowmo=4.0).strokes]
-        out[clip] = {"expected": count, "contact_frames_by_slowmo": found,
-                     "labels_at_slowmo_4": labels}
-        for slowmo, contacts in found.items():
-            print(f"{clip} slowmo {slowmo:g}: {len(contacts)} strokes (expected {count}), "
+        found = {factor: [int(skeleton.frame_index[s.contact]) for s in
+                          find_strokes(skeleton.replace(fps=skeleton.fps * factor), "auto")]
+                 for factor in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)}
+        labels = [s.label for s in analyze(cache, slow_motion=4.0).strokes]
+        out[clip] = {"expected": count, "contact_frames_by_slow_motion": found,
+                     "labels_at_slow_motion_4": labels}
+        for factor, contacts in found.items():
+            print(f"{clip} slow motion x{factor:g}: {len(contacts)} strokes (expected {count}), "
                   f"contact frames {contacts}")
-        print(f"{clip} classes at slowmo 4: {labels}")
+        print(f"{clip} classes at slow motion x4: {labels}")
     return out
 
 
-COMMANDS = {"strokes7": cmd_strokes7, "movenet": cmd_movenet, "thetis": cmd_thetis,
+COMMANDS = {"strokes7": cmd_strokes7, "movenet": cmd_movenet, "movenet-pairs": cmd_movenet_pairs,
+            "thetis": cmd_thetis,
             "grid": cmd_grid, "torch": cmd_torch, "speed": cmd_speed, "segment": cmd_segment}
 
 
@@ -273,7 +288,8 @@ def main() -> None:
     parser.add_argument("command", choices=list(COMMANDS))
     args = parser.parse_args()
     results = COMMANDS[args.command]()
-    print(f"saved {save_results(f'classify_{args.command}', results)}")
+    name = "classify_" + args.command.replace("-", "_")
+    print(f"saved {save_results(name, results)}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,8 @@
 """`analyze(path)`: every stroke in a clip or keypoint file, with its span, phases and class.
 
-The skeleton comes from the pose pipeline (video) or from the keypoint file; the hitting side is
+The skeleton comes from the pose pipeline (video) or from the keypoint file, at real-time frame
+rate (`slow_motion`: the clip plays that many times slower, so times in the result are real
+seconds; frame numbers are the clip's); the hitting side is
 decided once for the whole clip (`handedness`, or detected); strokes are found by
 `segment.strokes_in` and each one is classified by the stroke model (default: the shipped
 strokes7 model) from the features of its window around contact.
@@ -11,7 +13,7 @@ from __future__ import annotations
 import json
 import sys
 import types
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +31,7 @@ FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter e
 
 @dataclass(frozen=True)
 class StrokeResult:
-    """One stroke: span (source frames, clip seconds), phases, class and class probabilities."""
+    """One stroke: span (source frames, real seconds), phases, class and class probabilities."""
 
     index: int
     start_frame: int
@@ -50,9 +52,9 @@ class AnalysisResult:
     """What `analyze` found in one clip."""
 
     source: str
-    fps: float
+    fps: float  # real-time frame rate (the clip's times `slow_motion`)
     n_frames: int
-    slowmo: float
+    slow_motion: float
     handedness: str
     model: str
     strokes: list[StrokeResult] = field(default_factory=list)
@@ -64,7 +66,7 @@ class AnalysisResult:
         """A few terminal lines: one per stroke, then the file."""
         lines = [f"{Path(self.source).name}: {len(self.strokes)} stroke(s), "
                  f"{self.handedness}-handed, {self.n_frames} frames at {self.fps:g} fps"
-                 + (f", slow motion x{self.slowmo:g}" if self.slowmo != 1 else "")]
+                 + (f", slow motion x{self.slow_motion:g}" if self.slow_motion != 1 else "")]
         for s in self.strokes:
             top = sorted(s.probabilities.items(), key=lambda kv: -kv[1])[:3]
             lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
@@ -74,31 +76,37 @@ class AnalysisResult:
 
 
 def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
-            handedness: str = "auto", slowmo: float = 1.0, pose_options: Any = None,
+            handedness: str = "auto", slow_motion: float | None = None, pose_options: Any = None,
             segment_config: SegmentConfig = SegmentConfig(), progress: bool = False
             ) -> AnalysisResult:
-    """Find and classify every stroke of a video or keypoint file."""
+    """Find and classify every stroke of a video or keypoint file.
+
+    `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
+    real time the clip plays; `pose_options` is a `pipeline.PoseOptions`.
+    """
     from tennis_coach.pipeline import PoseOptions, load_skeleton
 
-    if not slowmo > 0:
-        raise InputError(None, f"slow-motion factor must be positive, got {slowmo}")
+    options = pose_options or PoseOptions()
+    if slow_motion is not None:
+        options = replace(options, slow_motion=slow_motion)
+    if not options.slow_motion > 0:
+        raise InputError(None, f"slow_motion must be positive, got {options.slow_motion}")
     stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
     if handedness not in ("auto", "right", "left"):
         raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
-    skeleton, _ = load_skeleton(path, pose_options or PoseOptions(), progress)
+    skeleton, _ = load_skeleton(path, options, progress)
     cleaned, _ = clean(skeleton, stroke_model.feature_config.kinematics)
     prepared, side = to_right_handed(cleaned, handedness)
-    strokes = strokes_in(prepared, slowmo, segment_config)
-    results = [_classify(skeleton, stroke, k, slowmo, stroke_model)
-               for k, stroke in enumerate(strokes)]
-    return AnalysisResult(str(path), skeleton.fps, skeleton.n_frames, slowmo, side,
+    strokes = strokes_in(prepared, segment_config)
+    results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
+    return AnalysisResult(str(path), skeleton.fps, skeleton.n_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results)
 
 
 def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness: str,
-                        slowmo: float, pose_options: Any, progress: bool) -> AnalysisResult:
+                        pose_options: Any, progress: bool) -> AnalysisResult:
     """`tennis-coach analyze`: print the strokes and write `<clip>.analysis.json`."""
-    result = analyze(clip, model, handedness, slowmo, pose_options, progress=progress)
+    result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress)
     path = outdir / f"{Path(clip).stem}.analysis.json"
     write_atomic(path, json.dumps(result.to_dict(), indent=2))
     print(result.summary())
@@ -106,20 +114,19 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
     return result
 
 
-def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, slowmo: float,
-              model: StrokeModel) -> StrokeResult:
+def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: StrokeModel
+              ) -> StrokeResult:
     """Class probabilities of one stroke from the features of its window around contact.
 
     The model averages over the stroke and its mirror image, so the hitting side found for
     segmentation does not change the class.
     """
     config = model.feature_config
-    frames_per_s = skeleton.fps * slowmo
     reach_s = max(config.before_contact_s, config.after_contact_s, config.context_s)
-    reach = int((reach_s + FEATURE_MARGIN_S) * frames_per_s)
+    reach = int((reach_s + FEATURE_MARGIN_S) * skeleton.fps)
     first = max(0, stroke.contact - reach)
     window = skeleton.slice_frames(first, min(stroke.contact + reach + 1, skeleton.n_frames))
-    proba = model.predict_proba(mirror_pair(window, stroke.contact - first, slowmo, config))
+    proba = model.predict_proba(mirror_pair(window, stroke.contact - first, config))
     best = int(np.argmax(proba))
     span = stroke.to_dict(skeleton)
     return StrokeResult(

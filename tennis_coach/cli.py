@@ -75,8 +75,8 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("-o", "--outdir", type=Path, required=True)
     analyze.add_argument("--model", type=Path, default=None,
                          help="stroke model file (default: the shipped strokes7 model)")
-    analyze.add_argument("--slowmo", type=float, default=1.0,
-                         help="slow-motion factor: clip seconds per real second (default 1)")
+    analyze.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
+                         help="the clip plays FACTOR times slower than real time (e.g. 4)")
     analyze_hand = analyze.add_mutually_exclusive_group()
     analyze_hand.add_argument("--left-handed", dest="handedness", action="store_const",
                               const="left", help="the player is left-handed (default: detected)")
@@ -139,9 +139,10 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     from tennis_coach.analyze import run_analyze_command
     from tennis_coach.pipeline import PoseOptions
 
-    options = PoseOptions.from_config(args.config, use_crop=not args.no_crop)
-    run_analyze_command(args.clip, args.outdir, args.model, args.handedness, args.slowmo,
-                        options, progress=not args.quiet)
+    options = PoseOptions.from_config(args.config, use_crop=not args.no_crop,
+                                      slow_motion=args.slow_motion)
+    run_analyze_command(args.clip, args.outdir, args.model, args.handedness, options,
+                        progress=not args.quiet)
 
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,

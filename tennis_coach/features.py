@@ -12,12 +12,13 @@ Steps, each making the vector invariant to something a stroke label does not dep
    in raw image x, differ again.
 4. Time: the contact frame is the peak of the hitting wrist's speed (not searched in the first
    and last `edge_margin_s`, where pose and filters are least reliable). Channels are resampled
-   at `n_samples` instants from `before_contact_s` before to `after_contact_s` after contact (real
-   seconds: a slow-motion clip passes its `slowmo` factor), holding the edge values when the
-   clip is shorter than the window.
+   at `n_samples` instants from `before_contact_s` before to `after_contact_s` after contact,
+   holding the edge values when the clip is shorter than the window. Seconds are those of the
+   sequence's frame rate: give a slow-motion clip at its real-time rate (`pipeline.load_skeleton`
+   with `slow_motion`), so windows and speeds refer to the real motion.
 Per-instant channels: body-frame x, y of the arm, head, knee and ankle joints (the hitting wrist
 and elbow are the racket-side path), joint angles / 180 deg, both wrist speeds (torso lengths per
-real second), the distance between the wrists (small in two-handed strokes), each wrist relative
+second), the distance between the wrists (small in two-handed strokes), each wrist relative
 to its shoulder and its height above the nose, and the signed shoulder and hip widths (body turn).
 The vector holds the resampled channels, their mean, std, min and max over the window, then
 shape descriptors of each wrist's path within `context_s` of contact that do not depend on the
@@ -62,12 +63,12 @@ GRID_X = np.array([-np.inf, -1.0, -0.4, 0.0, 0.4, 1.0, np.inf])
 GRID_Y = np.array([-np.inf, -0.5, 0.3, 1.0, 1.5, np.inf])
 N_DIRECTIONS = 8
 DISTANCE_QUANTILES = (10, 50, 90)
-SPEED_SMOOTH_S = 0.05  # Gaussian sigma of the speed used to find contact, real seconds
+SPEED_SMOOTH_S = 0.05  # Gaussian sigma (s) of the speed used to find contact
 
 
 @dataclass(frozen=True)
 class FeatureConfig:
-    """Windows and resolution of the features (seconds are real seconds)."""
+    """Windows and resolution of the features."""
 
     n_samples: int = 16
     before_contact_s: float = 0.8
@@ -94,7 +95,8 @@ def shape_names() -> list[str]:
     for side in SIDES:
         names += [f"{side}_wrist_at_x{i}_y{j}" for i in range(len(GRID_X) - 1)
                   for j in range(len(GRID_Y) - 1)]
-        names += [f"{side}_wrist_moves_{k * 360 // N_DIRECTIONS}deg" for k in range(N_DIRECTIONS)]
+        names += [f"{side}_wrist_moves_{-180 + k * 360 // N_DIRECTIONS}deg"
+                  for k in range(N_DIRECTIONS)]
         names += [f"{side}_wrist_{n}" for n in ("peak_speed", "mean_speed", "x_range", "y_range",
                                                  "x_at_peak", "y_at_peak", "dx_at_peak",
                                                  "dy_at_peak")]
@@ -135,24 +137,23 @@ def body_frame(sequence: SkeletonSequence) -> np.ndarray:
 
 
 def hitting_wrist_speed(sequence: SkeletonSequence) -> np.ndarray:
-    """(T,) speed of the right (hitting) wrist relative to the pelvis, torso lengths per clip s."""
+    """(T,) speed of the right (hitting) wrist relative to the pelvis, torso lengths per s."""
     return _wrist_velocities(body_frame(sequence), sequence.fps)[1][0]
 
 
-def contact_frame(sequence: SkeletonSequence, slowmo: float = 1.0,
-                  config: FeatureConfig = FeatureConfig()) -> int:
+def contact_frame(sequence: SkeletonSequence, config: FeatureConfig = FeatureConfig()) -> int:
     """Frame position of the hitting wrist's peak (smoothed) speed, away from the clip's ends."""
     speed = pd.Series(hitting_wrist_speed(sequence)).interpolate(limit_direction="both")
     speed = gaussian_filter1d(speed.fillna(0.0).to_numpy(),
-                              max(SPEED_SMOOTH_S * sequence.fps * slowmo, 1e-3), mode="nearest")
-    margin = int(config.edge_margin_s * sequence.fps * slowmo)
+                              max(SPEED_SMOOTH_S * sequence.fps, 1e-3), mode="nearest")
+    margin = int(config.edge_margin_s * sequence.fps)
     if len(speed) > 2 * margin:
         speed[:margin] = speed[len(speed) - margin:] = -np.inf
     return int(np.argmax(speed)) if len(speed) else 0
 
 
 # ----- channels and descriptors ----------------------------------------------------------------
-def frame_channels(sequence: SkeletonSequence, slowmo: float = 1.0) -> pd.DataFrame:
+def frame_channels(sequence: SkeletonSequence) -> pd.DataFrame:
     """(T, C) per-frame channels of a prepared (cleaned, right-handed) sequence, gaps filled."""
     body = body_frame(sequence)
     joint = {name: body[:, JOINT_INDEX[name]] for name in JOINT_INDEX}
@@ -164,14 +165,14 @@ def frame_channels(sequence: SkeletonSequence, slowmo: float = 1.0) -> pd.DataFr
                      for side in SIDES for axis in (0, 1)]
     above_nose = [joint[f"{side}_wrist"][:, 1] - joint["nose"][:, 1] for side in SIDES]
     widths = [joint[f"right_{j}"][:, 0] - joint[f"left_{j}"][:, 0] for j in ("shoulder", "hip")]
-    columns = [*positions, *angles, *(speeds * slowmo),
+    columns = [*positions, *angles, *speeds,
                np.linalg.norm(wrists[0] - wrists[1], axis=1), *from_shoulder, *above_nose,
                *widths]
     table = pd.DataFrame(np.column_stack(columns), columns=channel_names())
     return table.interpolate(limit_direction="both").fillna(0.0)
 
 
-def shape_descriptors(channels: pd.DataFrame, slowmo: float = 1.0) -> np.ndarray:
+def shape_descriptors(channels: pd.DataFrame) -> np.ndarray:
     """The contact-independent descriptors of `shape_names` over the given frames."""
     out = []
     for side in SIDES:
@@ -193,30 +194,30 @@ def shape_descriptors(channels: pd.DataFrame, slowmo: float = 1.0) -> np.ndarray
 
 
 def stroke_features(sequence: SkeletonSequence, handedness: str = "auto",
-                    contact: int | None = None, slowmo: float = 1.0,
-                    config: FeatureConfig = FeatureConfig()) -> np.ndarray:
+                    contact: int | None = None, config: FeatureConfig = FeatureConfig()
+                    ) -> np.ndarray:
     """The fixed-length feature vector of one stroke (see the module docstring).
 
     `contact` is a frame position in `sequence` (default: the hitting wrist's peak speed).
     """
     prepared = prepare(sequence, handedness, config)
-    return _features(prepared, contact, slowmo, config)
+    return _features(prepared, contact, config)
 
 
-def mirror_pair(sequence: SkeletonSequence, contact: int | None = None, slowmo: float = 1.0,
+def mirror_pair(sequence: SkeletonSequence, contact: int | None = None,
                 config: FeatureConfig = FeatureConfig()) -> np.ndarray:
     """(2, F) features of the stroke and of its mirror image, both read as right-handed."""
-    return np.stack([stroke_features(seq, "right", contact, slowmo, config)
+    return np.stack([stroke_features(seq, "right", contact, config)
                      for seq in (sequence, mirror(sequence))])
 
 
 def stroke_channels(sequence: SkeletonSequence, handedness: str = "auto",
-                    contact: int | None = None, slowmo: float = 1.0,
-                    config: FeatureConfig = FeatureConfig()) -> pd.DataFrame:
-    """(n_samples, C) time-normalised channels around contact; index = real s from contact."""
+                    contact: int | None = None, config: FeatureConfig = FeatureConfig()
+                    ) -> pd.DataFrame:
+    """(n_samples, C) time-normalised channels around contact; index = s from contact."""
     prepared = prepare(sequence, handedness, config)
-    contact = contact_frame(prepared, slowmo, config) if contact is None else contact
-    return _resampled(frame_channels(prepared, slowmo), contact, prepared.fps * slowmo, config)
+    contact = contact_frame(prepared, config) if contact is None else contact
+    return _resampled(frame_channels(prepared), contact, prepared.fps, config)
 
 
 def pair_matrix(sequences: Iterable[SkeletonSequence], config: FeatureConfig = FeatureConfig(),
@@ -229,24 +230,23 @@ def pair_matrix(sequences: Iterable[SkeletonSequence], config: FeatureConfig = F
 
 
 # ----- internals -------------------------------------------------------------------------------
-def _features(prepared: SkeletonSequence, contact: int | None, slowmo: float,
-              config: FeatureConfig) -> np.ndarray:
-    contact = contact_frame(prepared, slowmo, config) if contact is None else contact
-    frames_per_s = prepared.fps * slowmo
-    channels = frame_channels(prepared, slowmo)
-    window = _resampled(channels, contact, frames_per_s, config)
-    half = int(round(config.context_s * frames_per_s))
+def _features(prepared: SkeletonSequence, contact: int | None, config: FeatureConfig
+              ) -> np.ndarray:
+    contact = contact_frame(prepared, config) if contact is None else contact
+    channels = frame_channels(prepared)
+    window = _resampled(channels, contact, prepared.fps, config)
+    half = int(round(config.context_s * prepared.fps))
     context = channels.iloc[max(0, contact - half):contact + half + 1]
     return np.concatenate([window.to_numpy().ravel(),
                            window.agg(list(SUMMARY_STATS)).to_numpy().ravel(),
-                           shape_descriptors(context, slowmo)])
+                           shape_descriptors(context)])
 
 
-def _resampled(channels: pd.DataFrame, contact: int, frames_per_s: float,
-               config: FeatureConfig) -> pd.DataFrame:
+def _resampled(channels: pd.DataFrame, contact: int, fps: float, config: FeatureConfig
+               ) -> pd.DataFrame:
     """Channels linearly interpolated at `n_samples` instants around contact (edges held)."""
     offsets_s = np.linspace(-config.before_contact_s, config.after_contact_s, config.n_samples)
-    positions = np.clip(contact + offsets_s * frames_per_s, 0, len(channels) - 1)
+    positions = np.clip(contact + offsets_s * fps, 0, len(channels) - 1)
     frames = np.arange(len(channels))
     resampled = {name: np.interp(positions, frames, channels[name].to_numpy())
                  for name in channels.columns}

@@ -1,6 +1,6 @@
 """Stroke segmentation: find each stroke in a long clip, with its contact frame and phases.
 
-A stroke is a burst of the hitting wrist's speed relative to the pelvis (torso lengths per real
+A stroke is a burst of the hitting wrist's speed relative to the pelvis (torso lengths per
 second, so the thresholds do not depend on the player's size in the image). On the cleaned,
 right-handed sequence:
 - the speed is smoothed (Gaussian, `smooth_s`); each peak at least `min_peak_speed` high, at
@@ -12,7 +12,8 @@ right-handed sequence:
 - phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
   the frame where the wrist is farthest from where it will be at contact), *forward swing* (from
   there to contact), *contact* (the contact frame), *follow-through* (after contact to the end).
-Times are real seconds: for slow-motion footage pass `slowmo` (clip seconds per real second).
+Seconds are those of the sequence's frame rate: give a slow-motion clip at its real-time rate
+(`pipeline.load_skeleton` with `slow_motion`), so thresholds refer to the real motion.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ PHASES = ("ready", "backswing", "forward_swing", "contact", "follow_through")
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    """Thresholds of the segmenter; durations and speeds are per real second."""
+    """Thresholds of the segmenter (seconds of real time)."""
 
     smooth_s: float = 0.05
     min_confidence: float = 0.5  # wrist positions less sure than this are interpolated over
@@ -62,11 +63,12 @@ class Stroke:
     start: int
     contact: int
     end: int
-    peak_speed: float  # torso lengths per real second
+    peak_speed: float  # torso lengths per second
     phases: tuple[Phase, ...]
 
     def to_dict(self, sequence: SkeletonSequence) -> dict[str, Any]:
-        """Source frame numbers and clip times (s) of the stroke and its phases."""
+        """First and last source frame (inclusive) and start and end time (s; the end is where
+        the last frame ends) of the stroke and of each phase."""
         frames, times = sequence.frame_index, sequence.time_s
         last = sequence.n_frames - 1
 
@@ -81,50 +83,49 @@ class Stroke:
                 "phases": [{"name": p.name, **span(p.start, p.end)} for p in self.phases]}
 
 
-def find_strokes(sequence: SkeletonSequence, handedness: str = "auto", slowmo: float = 1.0,
+def find_strokes(sequence: SkeletonSequence, handedness: str = "auto",
                  config: SegmentConfig = SegmentConfig()) -> list[Stroke]:
     """All strokes in `sequence` (raw or cleaned), in time order."""
-    return strokes_in(prepare(sequence, handedness), slowmo, config)
+    return strokes_in(prepare(sequence, handedness), config)
 
 
-def strokes_in(prepared: SkeletonSequence, slowmo: float = 1.0,
-               config: SegmentConfig = SegmentConfig()) -> list[Stroke]:
+def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
+               ) -> list[Stroke]:
     """Strokes of a sequence already cleaned and made right-handed (`features.prepare`)."""
-    frames_per_s = prepared.fps * slowmo  # clip frames per real second
-    speed = smoothed_speed(prepared, slowmo, config)
-    contacts = contact_frames(speed, frames_per_s, config)
+    speed = smoothed_speed(prepared, config)
+    contacts = [int(c) for c in contact_frames(speed, prepared.fps, config)]
     wrist = body_frame(prepared)[:, JOINT_INDEX["right_wrist"]]
     strokes = []
     for k, contact in enumerate(contacts):
         lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
         upper = (contact + contacts[k + 1]) // 2 if k + 1 < len(contacts) else len(speed) - 1
-        strokes.append(_stroke(speed, wrist, contact, lower, upper, frames_per_s, config))
+        strokes.append(_stroke(speed, wrist, contact, lower, upper, prepared.fps, config))
     return strokes
 
 
-def smoothed_speed(prepared: SkeletonSequence, slowmo: float = 1.0,
-                   config: SegmentConfig = SegmentConfig()) -> np.ndarray:
-    """(T,) hitting wrist speed in torso lengths per real second, gaps filled, smoothed.
+def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
+                   ) -> np.ndarray:
+    """(T,) hitting wrist speed in torso lengths per second, gaps filled, smoothed.
 
     Wrist positions below `min_confidence` are interpolated over; the path then goes through a
     running median `2 * smooth_s` long, which removes pose glitches of a few frames (in slow
     motion a one-frame jump would otherwise make a speed peak as high as a real stroke's); the
     speed is then Gaussian-smoothed (`smooth_s`).
     """
-    frames_per_s = prepared.fps * slowmo
+    fps = prepared.fps
     wrist_index = JOINT_INDEX["right_wrist"]
     wrist = body_frame(prepared)[:, wrist_index]
     wrist[prepared.confidence[:, wrist_index] < config.min_confidence] = np.nan
     wrist = pd.DataFrame(wrist).interpolate(limit_direction="both").fillna(0.0).to_numpy()
-    window = 2 * int(config.smooth_s * frames_per_s) + 1
+    window = 2 * int(config.smooth_s * fps) + 1
     wrist = median_filter(wrist, size=(window, 1), mode="nearest")
     if len(wrist) < 2:
         return np.zeros(len(wrist))
-    speed = np.linalg.norm(np.gradient(wrist, axis=0), axis=1) * frames_per_s
-    return gaussian_filter1d(speed, max(config.smooth_s * frames_per_s, 1e-3), mode="nearest")
+    speed = np.linalg.norm(np.gradient(wrist, axis=0), axis=1) * fps
+    return gaussian_filter1d(speed, max(config.smooth_s * fps, 1e-3), mode="nearest")
 
 
-def contact_frames(speed: np.ndarray, frames_per_s: float, config: SegmentConfig) -> np.ndarray:
+def contact_frames(speed: np.ndarray, fps: float, config: SegmentConfig) -> np.ndarray:
     """Frame positions of the speed peaks that count as strokes.
 
     Peaks are first filtered by height and relative prominence, then, highest first, each one
@@ -134,7 +135,7 @@ def contact_frames(speed: np.ndarray, frames_per_s: float, config: SegmentConfig
     if not len(peaks):
         return peaks
     peaks = peaks[peak_prominences(speed, peaks)[0] >= config.min_prominence * speed[peaks]]
-    separation = config.min_separation_s * frames_per_s
+    separation = config.min_separation_s * fps
     kept: list[int] = []
     for peak in peaks[np.argsort(-speed[peaks], kind="stable")]:
         if all(abs(peak - other) >= separation for other in kept):
@@ -143,16 +144,16 @@ def contact_frames(speed: np.ndarray, frames_per_s: float, config: SegmentConfig
 
 
 def _stroke(speed: np.ndarray, wrist: np.ndarray, contact: int, lower: int, upper: int,
-            frames_per_s: float, config: SegmentConfig) -> Stroke:
+            fps: float, config: SegmentConfig) -> Stroke:
     """The stroke around one contact within frames [lower, upper] (halfway to its neighbours)."""
-    reach = int(round(config.max_half_span_s * frames_per_s))
+    reach = int(round(config.max_half_span_s * fps))
     lower, upper = max(lower, contact - reach), min(upper, contact + reach)
     rest = speed < config.rest_fraction * speed[contact]
     before = np.flatnonzero(rest[lower:contact])
     after = np.flatnonzero(rest[contact + 1:upper + 1])
     motion_start = lower + int(before[-1]) if before.size else lower
     end = contact + 1 + int(after[0]) if after.size else upper
-    start = max(lower, motion_start - int(round(config.ready_s * frames_per_s)))
+    start = max(lower, motion_start - int(round(config.ready_s * fps)))
     distance = np.linalg.norm(wrist[motion_start:contact + 1] - wrist[contact], axis=1)
     top = motion_start + int(np.nanargmax(distance)) if np.isfinite(distance).any() else contact
     bounds = (start, motion_start, top, contact, contact + 1, end + 1)

@@ -33,13 +33,14 @@ def test_movenet_shots_of_an_unseen_match_are_classified():
 
 
 @pytest.mark.parametrize("clip, n_strokes", [("demo_forehand", 2), ("demo_serve", 1)])
-@pytest.mark.parametrize("slowmo", [4.0, 6.0])
-def test_rally_demos_have_the_strokes_counted_by_eye(clip, n_strokes, slowmo):
+@pytest.mark.parametrize("slow_motion", [4.0, 6.0])
+def test_rally_demos_have_the_strokes_counted_by_eye(clip, n_strokes, slow_motion):
     """Counted on contact sheets of every 5th frame: two forehands (contacts near frames 132
     and 465) and one serve (contact near frame 405); the clips are slow motion."""
     sequence = SkeletonSequence.from_mediapipe_json(
-        DATA / "rallies" / f"{clip}_pipeline.json", image_size=(852, 480))
-    assert len(find_strokes(sequence, "right", slowmo=slowmo)) == n_strokes
+        DATA / "rallies" / f"{clip}_pipeline.json", fps=30.0 * slow_motion,
+        image_size=(852, 480))
+    assert len(find_strokes(sequence, "right")) == n_strokes
 
 
 def test_shipped_model_names_an_alphapose_serve(tmp_path):
@@ -59,11 +60,13 @@ def test_train_on_a_keypoint_folder_writes_model_and_card(tmp_path):
         label, number = shot.stem.rsplit("_", 1)
         (data / label).mkdir(parents=True, exist_ok=True)
         (data / label / f"{label}{int(number)}.csv").symlink_to(shot)
+    (data / "serve" / "serve99.csv").write_text("not,keypoints\n1,2\n")  # one unreadable file
     model = tmp_path / "model.joblib"
     assert main(["train", str(data), "-o", str(model), "--particles", "3", "--iterations", "2",
                  "--quiet"]) == 0
     card = json.loads((tmp_path / "model.card.json").read_text())
     assert card["data"]["n_clips"] == 64 and len(card["cv"]["fold_accuracy"]) == 5
+    assert list(card["data"]["skipped"]) == [str(data / "serve" / "serve99.csv")]
     assert card["cv"]["accuracy"] > 0.5  # 4 classes; 0.25 by chance
     assert (tmp_path / "model.card.md").read_text().startswith("# Stroke classifier model card")
     assert (tmp_path / "model.confusion.png").read_bytes()[:4] == b"\x89PNG"

@@ -112,15 +112,17 @@ def test_short_clip_and_missing_joints_still_give_a_full_vector():
     assert vector.shape == (len(feature_names()),) and np.isfinite(vector).all()
 
 
-@pytest.mark.parametrize("slowmo", [1.0, 4.0])
-def test_slow_motion_factor_gives_real_time_windows(slowmo):
-    """A clip played `slowmo` times slower gives the real-time clip's channels."""
+@pytest.mark.parametrize("factor", [2.0, 4.0])
+def test_windows_are_in_seconds_whatever_the_frame_rate(factor):
+    """The same stroke sampled `factor` times more often (a high-speed or slow-motion clip at
+    its real-time rate) gives the same time-normalised channels."""
     real = stroke()
-    t = np.arange(int(real.n_frames * slowmo)) / slowmo
+    t = np.arange(int(real.n_frames * factor)) / factor
     frames = np.arange(real.n_frames)
     points = np.stack([np.interp(t, frames, real.points[:, j, k])
                        for j in range(real.points.shape[1]) for k in range(3)], axis=1)
-    slow = real.replace(points=points.reshape(len(t), -1, 3), frame_index=None)
+    dense = real.replace(points=points.reshape(len(t), -1, 3), frame_index=None,
+                         fps=FPS * factor)
     expected = stroke_channels(real, "right")
-    got = stroke_channels(slow, "right", slowmo=slowmo)
+    got = stroke_channels(dense, "right")
     np.testing.assert_allclose(got.to_numpy(), expected.to_numpy(), rtol=0.1, atol=0.05)

@@ -24,12 +24,12 @@ STILL = {
 
 
 def rally(contacts_s: tuple[float, ...] = CONTACTS_S, duration_s: float = 8.5,
-          slowmo: float = 1.0) -> SkeletonSequence:
+          slow_motion: float = 1.0) -> SkeletonSequence:
     """Right arm: a slow take-back, a fast swing through contact, a slow return, per stroke.
 
-    With `slowmo`, the same motion is played `slowmo` times slower at the same frame rate.
+    With `slow_motion`, the same motion filmed at `slow_motion` x FPS (played back at FPS).
     """
-    t = np.arange(int(duration_s * FPS * slowmo)) / (FPS * slowmo)  # real seconds
+    t = np.arange(int(duration_s * FPS * slow_motion)) / (FPS * slow_motion)  # real seconds
 
     def ramp(x: np.ndarray) -> np.ndarray:  # smooth 0 -> 1 over x in [0, 1]
         x = np.clip(x, 0, 1)
@@ -49,6 +49,11 @@ def rally(contacts_s: tuple[float, ...] = CONTACTS_S, duration_s: float = 8.5,
     xy[..., 1] = 300 - xy[..., 1]
     return SkeletonSequence.from_joint_arrays(xy, np.ones(xy.shape[:2]), COCO17_JOINTS, FPS,
                                               image_size=(852, 480))
+
+
+def at_real_time(sequence: SkeletonSequence, slow_motion: float) -> SkeletonSequence:
+    """What `pipeline.load_skeleton` gives for a slow-motion clip: the real-time frame rate."""
+    return sequence.replace(fps=sequence.fps * slow_motion)
 
 
 def test_finds_each_stroke_at_its_contact():
@@ -88,12 +93,13 @@ def test_strokes_do_not_overlap():
         assert before.end <= after.start
 
 
-@pytest.mark.parametrize("slowmo", [3.0, 5.0])
-def test_slow_motion_clip_with_its_factor_gives_the_same_strokes(slowmo):
-    strokes = find_strokes(rally(slowmo=slowmo), "right", slowmo=slowmo)
+@pytest.mark.parametrize("slow_motion", [3.0, 5.0])
+def test_slow_motion_clip_at_its_real_time_rate_gives_the_same_strokes(slow_motion):
+    clip = rally(slow_motion=slow_motion)
+    strokes = find_strokes(at_real_time(clip, slow_motion), "right")
     assert len(strokes) == len(CONTACTS_S)
     for found, contact_s in zip(strokes, CONTACTS_S):
-        assert abs(found.contact - contact_s * FPS * slowmo) <= 2 * slowmo
+        assert abs(found.contact - contact_s * FPS * slow_motion) <= 2 * slow_motion
 
 
 def test_left_hander_mirrored_gives_the_same_strokes():
@@ -112,3 +118,37 @@ def test_to_dict_reports_frames_and_times():
     assert first["contact_frame"] == round(first["contact_s"] * FPS)
     assert [p["name"] for p in first["phases"]] == list(PHASES)
     assert first["start_s"] <= first["contact_s"] <= first["end_s"]
+
+
+def test_analyze_finds_and_names_strokes_of_a_keypoint_file(tmp_path):
+    from tennis_coach.analyze import analyze
+    from tennis_coach.classify.training import DEFAULT_MODEL
+
+    if not DEFAULT_MODEL.is_file():
+        pytest.skip(f"shipped model {DEFAULT_MODEL} absent")
+    path = rally().save(tmp_path / "rally.json")
+    result = analyze(path)
+    assert [s.contact_frame for s in result.strokes] == \
+        [s.contact for s in find_strokes(rally(), "right")]
+    for stroke in result.to_dict()["strokes"]:
+        assert set(stroke["probabilities"]) == set(result.to_dict()["strokes"][0]["probabilities"])
+        assert stroke["label"] == max(stroke["probabilities"], key=stroke["probabilities"].get)
+        assert sum(stroke["probabilities"].values()) == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["missing.json"], "file not found"),
+    (["{clip}", "--slow-motion", "0"], "slow_motion must be positive"),
+    (["{clip}", "--model", "{bad_model}"], "not a readable model file"),
+])
+def test_analyze_errors_are_one_line_and_exit_2(tmp_path, capsys, args, message):
+    from tennis_coach.cli import main
+
+    clip = rally().save(tmp_path / "rally.json")
+    bad_model = tmp_path / "model.joblib"
+    bad_model.write_text("not a model")
+    argv = [a.format(clip=clip, bad_model=bad_model) for a in args]
+    assert main(["analyze", *argv, "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+

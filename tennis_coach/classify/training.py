@@ -28,7 +28,6 @@ import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.metrics import accuracy_score, confusion_matrix, recall_score
-from sklearn.model_selection._search import BaseSearchCV
 from tqdm import tqdm
 
 from tennis_coach.classify.psosvc import PSOSVC
@@ -66,6 +65,11 @@ class StrokeDataset:
 
     def counts(self) -> dict[str, int]:
         return pd.Series(self.labels).value_counts().sort_index().to_dict()
+
+    def subset(self, indices: Sequence[int]) -> "StrokeDataset":
+        keep = np.asarray(indices, dtype=int)
+        return StrokeDataset(self.root, tuple(self.paths[k] for k in keep), self.labels[keep],
+                             self.clip_numbers[keep])
 
 
 def discover(root: str | Path) -> StrokeDataset:
@@ -138,9 +142,17 @@ def cached_skeleton(path: Path, dataset_root: Path, cache_dir: Path) -> Skeleton
 
 
 def load_skeletons(dataset: StrokeDataset, cache_dir: Path, progress: bool = True
-                   ) -> list[SkeletonSequence]:
-    return [cached_skeleton(p, dataset.root, cache_dir)
-            for p in tqdm(dataset.paths, desc="pose", disable=not progress)]
+                   ) -> tuple[StrokeDataset, list[SkeletonSequence], dict[str, str]]:
+    """Skeletons of every clip; a clip that fails (no person, corrupt file) is left out and
+    reported in the returned {path: problem}, and the others go on."""
+    skeletons, kept, skipped = [], [], {}
+    for k, path in enumerate(tqdm(dataset.paths, desc="pose", disable=not progress)):
+        try:
+            skeletons.append(cached_skeleton(path, dataset.root, cache_dir))
+            kept.append(k)
+        except InputError as error:
+            skipped[str(path)] = error.problem
+    return dataset.subset(kept), skeletons, skipped
 
 
 # ----- cross-validation ------------------------------------------------------------------------
@@ -215,8 +227,8 @@ def _rows(X: Any, mask: np.ndarray) -> Any:
 
 
 def _fit_with_groups(model: Any, X: Any, y: np.ndarray, groups: np.ndarray) -> None:
-    """`model.fit(X, y, groups=groups)` when fit takes groups (as searches do), else without."""
-    if "groups" in inspect.signature(model.fit).parameters or isinstance(model, BaseSearchCV):
+    """`model.fit(X, y, groups=groups)` when fit takes groups, else without."""
+    if "groups" in inspect.signature(model.fit).parameters:
         model.fit(X, y, groups=groups)
     else:
         model.fit(X, y)
@@ -326,8 +338,9 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
           options: TrainingOptions = TrainingOptions(), command: str = "",
           progress: bool = True) -> dict[str, Any]:
     """Cross-validate, fit on all of `data`, write the model and its card; returns the card."""
-    dataset = discover(data)
-    skeletons = load_skeletons(dataset, Path(cache_dir), progress)
+    dataset, skeletons, skipped = load_skeletons(discover(data), Path(cache_dir), progress)
+    if len(set(dataset.labels)) < 2:
+        raise InputError(data, "fewer than 2 classes left with a readable clip")
     X = pair_matrix(skeletons, options.feature_config, progress)
     groups = block_groups(dataset.labels, dataset.clip_numbers, options.n_blocks)
     cv = grouped_cv(options.estimator(), X, dataset.labels, groups, progress)
@@ -335,6 +348,7 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     estimator = options.estimator().fit(X, dataset.labels, groups=groups)
     card = model_card(dataset, options, cv, estimator.estimator_, command,
                       fit_seconds=time.perf_counter() - started)
+    card["data"]["skipped"] = skipped
     card["name"] = Path(model_path).name
     model = StrokeModel(estimator, options.feature_config, card)
     model.save(Path(model_path))
@@ -350,6 +364,12 @@ def model_card(dataset: StrokeDataset, options: TrainingOptions, cv: CVResult,
         "command": command,
         "data": {"folder": str(dataset.root), "n_clips": len(dataset.paths),
                  "classes": dataset.classes, "counts": dataset.counts()},
+        "pose": ("videos: tennis_coach.pipeline.extract_skeleton (region-growing player crop, "
+                 "BlazePose), cached in the pose cache; keypoint files: read as given"),
+        "features": ("tennis_coach.features.mirror_pair: cleaned body-frame, facing-normalised "
+                     "channels resampled around the hitting wrist's peak speed, their summary "
+                     "statistics and wrist-path shape descriptors, for the clip and its mirror "
+                     "image"),
         "split": (f"grouped {options.n_blocks}-fold CV: in every class, clips ordered by the "
                   f"number in their name are cut into {options.n_blocks} blocks of consecutive "
                   "numbers; block k of every class is test fold k. The PSO search inside a "
@@ -416,14 +436,18 @@ def card_markdown(card: dict[str, Any], confusion: pd.DataFrame, png_name: str) 
               f"volley, serve, smash): **{cv['family_accuracy']:.3f}**\n")
     recall = "\n".join(f"| {name} | {value:.2f} |" for name, value in cv["recall"].items())
     libraries = ", ".join(f"{k} {v}" for k, v in card["environment"]["libraries"].items())
+    skipped = "".join(f"\n- left out, {problem}: `{path}`"
+                      for path, problem in card["data"].get("skipped", {}).items())
     return f"""# Stroke classifier model card
 
 {card['model']}
 
 ## Training
 - command: `{card['command']}`
+- pose: {card['pose']}
+- features: {card['features']}
 - data: `{card['data']['folder']}`, {card['data']['n_clips']} clips, classes and counts: \
-{card['data']['counts']}
+{card['data']['counts']}{skipped}
 - split: {card['split']}
 - final model: C = {fit['best_params']['C']:.4g}, gamma = {fit['best_params']['gamma']:.4g} \
 (CV accuracy there {fit['cv_accuracy_at_best']:.3f}, {fit['n_cost_evaluations']} cost \
