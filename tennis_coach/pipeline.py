@@ -128,8 +128,9 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     info = probe(path)
     frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
                                   options.max_side_px))
-    with BlazePose(options.min_detection_confidence) as pose:  # loads while frames decode
-        first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
+    first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
+    # (BlazePose is created after: its graph threads log on start-up until its first frame)
+    with BlazePose(options.min_detection_confidence) as pose:
         total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
                  if info.n_frames else None)
         bar = _progress_bar(total, progress, Path(path).name)

@@ -68,7 +68,9 @@ class BlazePose:
                 enable_segmentation=enable_segmentation,
                 min_detection_confidence=min_detection_confidence,
                 min_tracking_confidence=min_tracking_confidence)
-        self._started = False
+            # The graph's threads load the models (and log) asynchronously; one blank frame
+            # makes that happen now, while stderr is silenced.
+            self._pose.process(np.zeros((64, 64, 3), np.uint8))
         self.segmentation: np.ndarray | None = None  # last segmentation mask (full image)
 
     def process(self, image_bgr: np.ndarray, crop: tuple[int, int, int, int] | None = None
@@ -77,12 +79,8 @@ class BlazePose:
         x0, y0 = (crop[0], crop[1]) if crop else (0, 0)
         part = image_bgr[crop[1]:crop[3], crop[0]:crop[2]] if crop else image_bgr
         rgb = cv2.cvtColor(part, cv2.COLOR_BGR2RGB)
-        if self._started:
+        with _quiet_native_stderr():  # each sub-model logs when it first runs
             result = self._pose.process(rgb)
-        else:  # the first call prints TFLite delegate info lines
-            with _quiet_native_stderr():
-                result = self._pose.process(rgb)
-            self._started = True
         self.segmentation = getattr(result, "segmentation_mask", None)
         if result.pose_landmarks is None:
             return None
