@@ -115,7 +115,10 @@ def _cmd_pose(args: argparse.Namespace) -> None:
 def _cmd_simulate(args: argparse.Namespace) -> None:
     from tennis_coach.control.figures import run_figures
 
-    run_figures(args.figure, args.outdir, args.config)
+    headline = run_figures(args.figure, args.outdir, args.config)
+    for name in headline:
+        print(f"  {name}: {args.outdir / name}.png, {args.outdir / name}.csv")
+    print(f"headline numbers: {args.outdir / 'figures.json'}")
 
 
 def _cmd_train(args: argparse.Namespace) -> None:

@@ -296,7 +296,7 @@ class StrokeModel:
         import joblib
 
         buffer = io.BytesIO()
-        joblib.dump(self, buffer)
+        joblib.dump(self, buffer, compress=3)
         write_atomic(path, buffer.getvalue())
         return path
 
