@@ -13,6 +13,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
 
+# A standing figure in body units (torso = 1): u to the player's right, v up from the pelvis.
+STANDING_BODY = {
+    "nose": (0.0, 1.35), "left_eye": (-0.05, 1.4), "right_eye": (0.05, 1.4),
+    "left_ear": (-0.1, 1.37), "right_ear": (0.1, 1.37),
+    "left_shoulder": (-0.4, 1.0), "right_shoulder": (0.4, 1.0),
+    "left_elbow": (-0.5, 0.55), "left_wrist": (-0.45, 0.15),
+    "left_hip": (-0.2, 0.0), "right_hip": (0.2, 0.0), "left_knee": (-0.25, -0.9),
+    "right_knee": (0.25, -0.9), "left_ankle": (-0.3, -1.8), "right_ankle": (0.3, -1.8),
+}
+
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:

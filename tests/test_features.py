@@ -10,19 +10,11 @@ from tennis_coach.features import (
     stroke_channels, stroke_features)
 from tennis_coach.kinematics import mirror
 from tennis_coach.pose.sequence import SkeletonSequence
+from conftest import STANDING_BODY as BODY
 from tennis_coach.pose.skeleton import BODY12_JOINTS, COCO17_JOINTS
 
 FPS = 30.0
 CONTACT_S = 1.0
-# Standing figure in body units (torso = 1): u to the player's right, v up from the pelvis.
-BODY = {
-    "nose": (0.0, 1.35), "left_eye": (-0.05, 1.4), "right_eye": (0.05, 1.4),
-    "left_ear": (-0.1, 1.37), "right_ear": (0.1, 1.37),
-    "left_shoulder": (-0.4, 1.0), "right_shoulder": (0.4, 1.0),
-    "left_elbow": (-0.5, 0.55), "left_wrist": (-0.45, 0.15),
-    "left_hip": (-0.2, 0.0), "right_hip": (0.2, 0.0), "left_knee": (-0.25, -0.9),
-    "right_knee": (0.25, -0.9), "left_ankle": (-0.3, -1.8), "right_ankle": (0.3, -1.8),
-}
 
 
 def stroke(side: str = "forehand", facing: float = 1.0, torso_px: float = 100.0,

@@ -7,20 +7,13 @@ import pytest
 
 from tennis_coach.features import body_frame, prepare
 from tennis_coach.kinematics import mirror
+from conftest import STANDING_BODY as STILL
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import COCO17_JOINTS, JOINT_INDEX
 from tennis_coach.segment import PHASES, find_strokes
 
 FPS = 30.0
 CONTACTS_S = (1.5, 4.0, 6.5)
-STILL = {
-    "nose": (0.0, 1.35), "left_eye": (-0.05, 1.4), "right_eye": (0.05, 1.4),
-    "left_ear": (-0.1, 1.37), "right_ear": (0.1, 1.37),
-    "left_shoulder": (-0.4, 1.0), "right_shoulder": (0.4, 1.0),
-    "left_elbow": (-0.5, 0.55), "left_wrist": (-0.45, 0.15),
-    "left_hip": (-0.2, 0.0), "right_hip": (0.2, 0.0), "left_knee": (-0.25, -0.9),
-    "right_knee": (0.25, -0.9), "left_ankle": (-0.3, -1.8), "right_ankle": (0.3, -1.8),
-}
 
 
 def rally(contacts_s: tuple[float, ...] = CONTACTS_S, duration_s: float = 8.5,
