@@ -253,7 +253,7 @@ def cmd_segment() -> dict:
     By eye (contact sheets of every 5th frame): demo_forehand holds 2 forehands (contacts near
     frames 132 and 465), demo_serve 1 serve (contact near frame 405).
     """
-    from tennis_coach.analyze import analyze
+    from tennis_coach.analysis import analyze
     from tennis_coach.pipeline import extract_skeleton
     from tennis_coach.segment import find_strokes
 

@@ -1,8 +1,9 @@
 """tennis_coach: from a video of a tennis player to stroke class, scores and joint-by-joint advice.
 
 Stages, one module each: `video` (frames), `foreground` (region growing), `pose` (skeleton),
-`kinematics` (joint angles), `control` (exoskeleton-style tracking model), `synth` (rendered test
-clips). Heavy dependencies (mediapipe, torch, matplotlib) are imported only where used.
+`kinematics` (joint angles), `features` and `classify` (PSO-tuned SVM), `segment` (strokes in a
+clip), `analysis` (`tennis_coach.analyze(path)`), `control` (exoskeleton-style tracking model),
+`synth` (rendered test clips). Heavy dependencies (mediapipe, torch, matplotlib) are imported only where used.
 """
 
 from typing import Any
@@ -16,8 +17,8 @@ __all__ = ["InputError", "__version__", "analyze"]
 def __getattr__(name: str) -> Any:
     """`tennis_coach.analyze` is imported on first use, so `import tennis_coach` stays light."""
     if name == "analyze":
-        from tennis_coach.analyze import analyze
+        from tennis_coach.analysis import analyze
 
-        globals()["analyze"] = analyze  # importing the submodule bound its name to the module
+        globals()["analyze"] = analyze
         return analyze
     raise AttributeError(f"module 'tennis_coach' has no attribute {name!r}")

@@ -139,7 +139,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> None:
-    from tennis_coach.analyze import run_analyze_command
+    from tennis_coach.analysis import run_analyze_command
     from tennis_coach.pipeline import PoseOptions
 
     options = PoseOptions.from_config(args.config, use_crop=not args.no_crop,

@@ -11,8 +11,6 @@ strokes7 model) from the features of its window around contact.
 from __future__ import annotations
 
 import json
-import sys
-import types
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -135,14 +133,3 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
-
-
-class _CallableModule(types.ModuleType):
-    """Lets `tennis_coach.analyze(path)` work even when this submodule was imported first
-    (which binds the package attribute `analyze` to the module rather than the function)."""
-
-    def __call__(self, *args: Any, **kwargs: Any) -> AnalysisResult:
-        return analyze(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
