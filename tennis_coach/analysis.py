@@ -21,7 +21,8 @@ from tennis_coach.classify.training import StrokeModel, load_model
 from tennis_coach.errors import InputError
 from tennis_coach.features import mirror_pair
 from tennis_coach.kinematics import clean, to_right_handed
-from tennis_coach.pose.sequence import SkeletonSequence, write_atomic
+from tennis_coach.files import write_atomic
+from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
 
 FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside

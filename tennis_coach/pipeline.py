@@ -21,7 +21,8 @@ from tennis_coach import kinematics
 from tennis_coach.config import build, load_toml, override
 from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
-from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints, write_atomic
+from tennis_coach.files import write_atomic
+from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.video import iter_frames, prefetch, probe
 

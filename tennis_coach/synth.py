@@ -32,8 +32,6 @@ right, so its truth is `kinematics.mirror` of that right-handed truth.
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +41,8 @@ import pandas as pd
 from scipy.interpolate import PchipInterpolator
 
 from tennis_coach.kinematics import joint_angles, mirror
-from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints, write_atomic
+from tennis_coach.files import atomic_path, write_atomic
+from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints
 from tennis_coach.pose.skeleton import CANONICAL_JOINTS, JOINT_INDEX
 
 # Segment lengths as fractions of standing height H (Winter, Biomechanics and Motor Control of
@@ -447,19 +446,12 @@ def _draw_head(paint: _Painter, p: dict[str, np.ndarray]) -> None:
 
 
 def _write_video(frames: np.ndarray, fps: float, path: Path) -> None:
-    """MP4 (mp4v) written to a temporary file in the target folder, then moved into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".mp4")
-    os.close(fd)
-    try:
+    """MP4 (mp4v), written atomically."""
+    with atomic_path(path) as tmp:
         height, width = frames.shape[1:3]
-        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
         if not writer.isOpened():
             raise OSError(f"OpenCV cannot write an mp4v video to {path}")
         for frame in frames:
             writer.write(frame)
         writer.release()
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

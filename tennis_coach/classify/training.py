@@ -33,7 +33,8 @@ from tqdm import tqdm
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.errors import InputError
 from tennis_coach.features import FeatureConfig, pair_matrix
-from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints, write_atomic
+from tennis_coach.files import write_atomic
+from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
 KEYPOINT_SUFFIXES = {".json", ".csv"}

@@ -13,8 +13,6 @@ to a temporary file in `outdir` and then renamed, so an interrupted run leaves n
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
@@ -27,6 +25,7 @@ from tennis_coach.control.config import SWEEPS, SimulationConfig, load_config
 from tennis_coach.control.simulate import (SimulationDivergedError, SimulationResult,
                                            TrackingModel, simulate)
 from tennis_coach.errors import InputError
+from tennis_coach.files import atomic_path, write_atomic
 
 FIGURES = ("2", "3", "4", "8", "9", "10")
 TRACKING_FIGURES = ("2", "3", "4")
@@ -52,8 +51,7 @@ def run_figures(figure: str, outdir: Path, config_path: Path | None) -> dict[str
         headline = _make_figures(config, wanted, outdir)
     except SimulationDivergedError as error:
         raise InputError(config_path, str(error)) from None
-    _write_atomic(outdir / "figures.json",
-                  lambda path: path.write_text(json.dumps(headline, indent=2) + "\n"))
+    write_atomic(outdir / "figures.json", json.dumps(headline, indent=2) + "\n")
     return headline
 
 
@@ -245,27 +243,8 @@ def _save_figure(outdir: Path, name: str, title: str, draw: Callable[[np.ndarray
         draw(np.atleast_1d(axes))
         fig.suptitle(title)
         fig.tight_layout()
-        _write_atomic(outdir / f"figure_{name}.png",
-                      lambda path: fig.savefig(path, format="png", dpi=110))
+        with atomic_path(outdir / f"figure_{name}.png") as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
     finally:
         plt.close(fig)
-    _write_atomic(outdir / f"figure_{name}.csv", lambda path: table.to_csv(path, index=False))
-
-
-def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder, then rename it over `path`."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        write(Path(temporary))
-        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp creates 0600 files
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    write_atomic(outdir / f"figure_{name}.csv", table.to_csv(index=False))

@@ -10,8 +10,6 @@ joints, so later stages never depend on which pose tool produced the data.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from tennis_coach.errors import InputError
+from tennis_coach.files import write_atomic
 from tennis_coach.pose.skeleton import (
     BLAZEPOSE_LANDMARKS,
     CANONICAL_JOINTS,
@@ -28,8 +27,6 @@ from tennis_coach.pose.skeleton import (
 )
 
 FILE_FORMAT = "tennis_coach.skeleton/1"
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 DEFAULT_KEYPOINT_FPS = 30.0
 
 
@@ -278,20 +275,6 @@ def load_keypoints(path: str | Path, fps: float | None = None,
     if isinstance(data, list):
         return SkeletonSequence.from_coco_json(path, rate, image_size)
     raise InputError(path, "JSON is neither tennis_coach, MediaPipe nor COCO keypoints")
-
-
-def write_atomic(path: Path, text: str | bytes) -> None:
-    """Write a file so that readers see either the old or the complete new content."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(text.encode() if isinstance(text, str) else text)
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _scale(xy: np.ndarray, image_size: tuple[int, int] | None) -> np.ndarray:

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from tennis_coach.files import atomic_path
+
 PANELS = {
     "hitting arm": ("shoulder", "elbow", "wrist"),
     "legs": ("hip", "knee"),
@@ -37,9 +39,9 @@ def plot_angles(angles: pd.DataFrame, handedness: str, path: Path, title: str = 
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title)
     fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.07, hspace=0.12)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=100)
+    finally:
+        plt.close(fig)
     return path

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
+from tennis_coach.files import atomic_path
 from tennis_coach.pose.skeleton import DRAWING_EDGES
 from tennis_coach.video import iter_frames, probe
 
@@ -22,19 +22,19 @@ def write_annotated_video(clip: Path, result: "PoseResult", boxes_px: np.ndarray
                           options: "PoseOptions", path: Path) -> Path:
     """Re-read `clip` and draw the cleaned skeleton, box and angle labels; written atomically."""
     info = probe(clip)
-    tmp = path.with_name(f".{path.stem}.tmp.mp4")
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), info.fps,
-                             (info.width, info.height))
     by_frame = {int(f): i for i, f in enumerate(result.cleaned.frame_index)}
-    try:
-        for frame in iter_frames(clip, options.start_frame, options.end_frame, max_side_px=10**6):
-            i = by_frame.get(frame.index)
-            if i is not None:
-                _draw(frame.image, result, i, boxes_px[i] if i < len(boxes_px) else None)
-            writer.write(frame.image)
-    finally:
-        writer.release()
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), info.fps,
+                                 (info.width, info.height))
+        try:
+            for frame in iter_frames(clip, options.start_frame, options.end_frame,
+                                     max_side_px=10**6):
+                i = by_frame.get(frame.index)
+                if i is not None:
+                    _draw(frame.image, result, i, boxes_px[i] if i < len(boxes_px) else None)
+                writer.write(frame.image)
+        finally:
+            writer.release()
     return path
 
 
