@@ -121,22 +121,15 @@ def _keypoint_error_pct(run, truth, joints=("nose", "left_shoulder", "right_shou
     return float(np.nanmedian(d) / truth.torso_length() * 100)
 
 
-def test_portrait_clip(clip_dir):
-    clip = render_stroke(StrokeParams(duration_s=1.0, size=(360, 640)))
-    paths = write_clip(clip, clip_dir / "portrait")
+@pytest.mark.parametrize("size, duration_s", [((360, 640), 1.0), ((3840, 2160), 0.34)],
+                         ids=["portrait", "4k-downscaled-and-mapped-back"])
+def test_unusual_frame_sizes(clip_dir, size, duration_s):
+    clip = render_stroke(StrokeParams(duration_s=duration_s, size=size))
+    paths = write_clip(clip, clip_dir / f"size{size[0]}x{size[1]}")
     run = extract_skeleton(paths["video"])
-    assert run.skeleton.image_size == (360, 640)
+    assert run.skeleton.image_size == size
     assert run.detection_rate > 0.9
-    assert _keypoint_error_pct(run, clip.truth) < 8
-
-
-def test_4k_clip_is_downscaled_and_mapped_back(clip_dir):
-    clip = render_stroke(StrokeParams(duration_s=0.34, size=(3840, 2160)))
-    paths = write_clip(clip, clip_dir / "uhd")
-    run = extract_skeleton(paths["video"])
-    assert run.skeleton.image_size == (3840, 2160)
-    assert run.detection_rate > 0.9
-    assert _keypoint_error_pct(run, clip.truth) < 8  # in 4K pixels
+    assert _keypoint_error_pct(run, clip.truth) < 8  # in the clip's own pixels
 
 
 def test_three_frame_clip(tmp_path):
