@@ -258,6 +258,7 @@ def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
 def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptions()) -> PoseResult:
     """Clean a raw skeleton, find the hitting side, compute angles and angular velocities."""
     cleaned, report = kinematics.clean(raw, options.kinematics)
+    cleaned = cleaned.replace(cleaned=True)
     handedness = (kinematics.detect_handedness(cleaned) if options.handedness == "auto"
                   else options.handedness)
     angles = kinematics.joint_angles(cleaned)

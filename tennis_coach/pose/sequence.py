@@ -9,7 +9,9 @@ joints, so later stages never depend on which pose tool produced the data.
 
 from __future__ import annotations
 
+import contextlib
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,16 +25,29 @@ from tennis_coach.pose.skeleton import (
     BLAZEPOSE_LANDMARKS,
     CANONICAL_JOINTS,
     COCO17_JOINTS,
+    DERIVED_JOINTS,
     JOINT_INDEX,
 )
 
 FILE_FORMAT = "tennis_coach.skeleton/1"
 DEFAULT_KEYPOINT_FPS = 30.0
+MAX_FPS = 10_000.0  # frame rates read from files
+MAX_FRAME = 1e9  # frame numbers read from files
+MAX_IMAGE_SIDE_PX = 100_000
+MAX_ABS_COORDINATE = 1e6  # positions beyond this (pixels or normalised) are treated as missing
+# What malformed content raises while a reader parses it (turned into one InputError).
+PARSE_ERRORS = (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError)
 
 
 @dataclass(frozen=True)
 class SkeletonSequence:
-    """T frames x J canonical joints x (x, y, confidence), with the frame rate and image size."""
+    """T frames x J canonical joints x (x, y, confidence), with the frame rate and image size.
+
+    `points` may come with any order or subset of joints named by `joint_names`: construction
+    maps them onto `CANONICAL_JOINTS` (absent joints NaN with confidence 0, `neck` and `pelvis`
+    derived when absent, unknown names dropped), so `JOINT_INDEX` always indexes `points`.
+    `cleaned` records that the keypoints went through `kinematics.clean` already.
+    """
 
     points: np.ndarray
     fps: float
@@ -40,21 +55,29 @@ class SkeletonSequence:
     frame_index: np.ndarray | None = None  # (T,) source frame numbers; None = 0..T-1
     source: str = ""
     joint_names: tuple[str, ...] = field(default=CANONICAL_JOINTS)
+    cleaned: bool = False
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points, dtype=float)
         if points.ndim != 3 or points.shape[2] != 3:
             raise ValueError(f"points must have shape (T, J, 3), got {points.shape}")
-        if points.shape[1] != len(self.joint_names):
-            raise ValueError(f"{points.shape[1]} joints in points, {len(self.joint_names)} names")
+        names = tuple(self.joint_names)
+        if points.shape[1] != len(names):
+            raise ValueError(f"{points.shape[1]} joints in points, {len(names)} names")
+        if len(set(names)) != len(names):
+            raise ValueError("joint_names has duplicates")
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise ValueError(f"fps must be positive, got {self.fps}")
         frame_index = (np.arange(len(points)) if self.frame_index is None
                        else np.asarray(self.frame_index, dtype=int))
         if frame_index.shape != (len(points),):
             raise ValueError("frame_index must have one entry per frame")
-        object.__setattr__(self, "points", points)
+        if names != CANONICAL_JOINTS:
+            points = to_canonical(points, names)
+        object.__setattr__(self, "points", _sanitised(points))
+        object.__setattr__(self, "joint_names", CANONICAL_JOINTS)
         object.__setattr__(self, "frame_index", frame_index)
+        object.__setattr__(self, "cleaned", bool(self.cleaned))
 
     # ----- views -------------------------------------------------------------------------------
     @property
@@ -95,7 +118,7 @@ class SkeletonSequence:
 
     def replace(self, **changes: Any) -> "SkeletonSequence":
         values = {name: getattr(self, name) for name in
-                  ("points", "fps", "image_size", "frame_index", "source", "joint_names")}
+                  ("points", "fps", "image_size", "frame_index", "source", "cleaned")}
         values.update(changes)
         return SkeletonSequence(**values)
 
@@ -110,17 +133,10 @@ class SkeletonSequence:
                           ) -> "SkeletonSequence":
         """Map (T, K, 2) positions of named source joints onto the canonical skeleton."""
         xy = np.asarray(xy, dtype=float)
-        n_frames = xy.shape[0]
         if confidence is None:
             confidence = np.isfinite(xy).all(axis=2).astype(float)
-        points = np.full((n_frames, len(CANONICAL_JOINTS), 3), np.nan)
-        points[..., 2] = 0.0
-        for k, name in enumerate(source_joints):
-            j = JOINT_INDEX.get(name)
-            if j is not None:
-                points[:, j, :2] = xy[:, k]
-                points[:, j, 2] = np.where(np.isfinite(xy[:, k]).all(axis=1), confidence[:, k], 0)
-        return cls(points=add_derived_joints(points), fps=fps, **kwargs)
+        points = np.concatenate([xy, np.asarray(confidence, dtype=float)[..., None]], axis=2)
+        return cls(points=points, fps=fps, joint_names=tuple(source_joints), **kwargs)
 
     @classmethod
     def from_mediapipe_json(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
@@ -130,22 +146,24 @@ class SkeletonSequence:
         x and y are normalised to the image; they are scaled to pixels when `image_size` is given.
         """
         data = _read_json(path)
-        try:
+        with _reading(path, "not a MediaPipe landmarks JSON"):
             frames = data["landmarks_data"]
-            frame_numbers = np.array([int(f["frame"]) for f in frames])
+            if not isinstance(frames, list) or not frames:
+                raise ValueError("'landmarks_data' is not a non-empty list of frames")
+            frame_numbers = frame_numbers_of([f["frame"] for f in frames])
             xyv = np.full((len(frames), len(BLAZEPOSE_LANDMARKS), 3), np.nan)
             for i, frame in enumerate(frames):
-                marks = frame["landmarks"]
+                marks = frame["landmarks"] or []
+                if not isinstance(marks, list):
+                    raise ValueError(f"frame {i}: 'landmarks' is not a list")
+                marks = marks[:len(BLAZEPOSE_LANDMARKS)]
                 if marks:
                     xyv[i, :len(marks)] = [[m["x"], m["y"], m.get("visibility", 1.0)]
-                                           for m in marks[:len(BLAZEPOSE_LANDMARKS)]]
-        except (KeyError, TypeError, ValueError) as error:
-            raise InputError(path, f"not a MediaPipe landmarks JSON ({error!r})") from None
-        xy = _scale(xyv[..., :2], image_size)
-        conf = np.nan_to_num(xyv[..., 2], nan=0.0)
-        return cls.from_joint_arrays(xy, conf, BLAZEPOSE_LANDMARKS, fps, image_size=image_size,
-                                     frame_index=frame_numbers - frame_numbers.min(),
-                                     source=str(path))
+                                           for m in marks]
+            return cls.from_joint_arrays(_scale(xyv[..., :2], image_size), xyv[..., 2],
+                                         BLAZEPOSE_LANDMARKS, fps, image_size=image_size,
+                                         frame_index=frame_numbers - frame_numbers.min(),
+                                         source=str(path))
 
     @classmethod
     def from_coco_json(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
@@ -155,7 +173,9 @@ class SkeletonSequence:
         With several people in one image, the highest-scoring one is kept.
         """
         data = _read_json(path)
-        try:
+        if not data:
+            raise InputError(path, "no detections in the keypoint file")
+        with _reading(path, "not a COCO keypoint results JSON"):
             best: dict[int, tuple[float, list[float]]] = {}
             for det in data:
                 frame = _frame_number(det["image_id"])
@@ -163,14 +183,13 @@ class SkeletonSequence:
                 if frame not in best or score > best[frame][0]:
                     best[frame] = (score, det["keypoints"])
             frames = sorted(best)
-            kp = np.array([best[f][1] for f in frames], dtype=float).reshape(len(frames), 17, 3)
-        except (KeyError, TypeError, ValueError) as error:
-            raise InputError(path, f"not a COCO keypoint results JSON ({error!r})") from None
-        if not frames:
-            raise InputError(path, "no detections in the keypoint file")
-        return cls.from_joint_arrays(kp[..., :2], np.clip(kp[..., 2], 0, 1), COCO17_JOINTS, fps,
-                                     image_size=image_size, frame_index=np.array(frames),
-                                     source=str(path))
+            kp = np.array([best[f][1] for f in frames], dtype=float)
+            if kp.shape != (len(frames), 17 * 3):
+                raise ValueError("every 'keypoints' must be a list of 17 x 3 numbers")
+            kp = kp.reshape(len(frames), 17, 3)
+            return cls.from_joint_arrays(kp[..., :2], kp[..., 2], COCO17_JOINTS, fps,
+                                         image_size=image_size, frame_index=np.array(frames),
+                                         source=str(path))
 
     @classmethod
     def from_movenet_csv(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
@@ -180,18 +199,20 @@ class SkeletonSequence:
         names = [c[:-2] for c in table.columns if c.endswith("_x") and f"{c[:-2]}_y" in table]
         if not names:
             raise InputError(path, "no '<joint>_x' / '<joint>_y' columns: not a MoveNet CSV")
-        xy = np.stack([table[[f"{n}_x", f"{n}_y"]].to_numpy(float) for n in names], axis=1)
-        return cls.from_joint_arrays(_scale(xy, image_size), None, tuple(names), fps,
-                                     image_size=image_size, source=str(path))
+        with _reading(path, "malformed MoveNet CSV"):
+            xy = np.stack([table[[f"{n}_x", f"{n}_y"]].to_numpy(float) for n in names], axis=1)
+            return cls.from_joint_arrays(_scale(xy, image_size), None, tuple(names), fps,
+                                         image_size=image_size, source=str(path))
 
     # ----- our own files -------------------------------------------------------------------------
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per frame: frame, time_s, then <joint>_x, <joint>_y, <joint>_conf."""
+        """One row per frame: frame, time_s, <joint>_x, <joint>_y, <joint>_conf, then cleaned."""
         columns: dict[str, np.ndarray] = {"frame": self.frame_index, "time_s": self.time_s}
         for j, name in enumerate(self.joint_names):
             columns[f"{name}_x"] = self.points[:, j, 0]
             columns[f"{name}_y"] = self.points[:, j, 1]
             columns[f"{name}_conf"] = self.points[:, j, 2]
+        columns["cleaned"] = np.full(self.n_frames, int(self.cleaned))
         return pd.DataFrame(columns)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -199,6 +220,7 @@ class SkeletonSequence:
         return {
             "format": FILE_FORMAT, "fps": self.fps, "source": self.source,
             "image_size": list(self.image_size) if self.image_size else None,
+            "cleaned": self.cleaned,
             "joint_names": list(self.joint_names), "frame_index": self.frame_index.tolist(),
             "points": pts.tolist(),
         }
@@ -214,39 +236,59 @@ class SkeletonSequence:
 
     @classmethod
     def from_json_dict(cls, data: dict[str, Any], path: str | Path) -> "SkeletonSequence":
-        try:
-            names = tuple(data["joint_names"])
-            points = np.array(data["points"], dtype=float).reshape(-1, len(names), 3)
-            size = tuple(data["image_size"]) if data.get("image_size") else None
-            seq = cls(points=points, fps=float(data["fps"]), image_size=size,
-                      frame_index=np.array(data["frame_index"], dtype=int),
-                      source=data.get("source", str(path)), joint_names=names)
-        except (KeyError, TypeError, ValueError) as error:
-            raise InputError(path, f"malformed tennis_coach skeleton file ({error})") from None
-        return seq
+        with _reading(path, "malformed tennis_coach skeleton file"):
+            names = data["joint_names"]
+            if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+                raise ValueError("'joint_names' is not a list of names")
+            frames = frame_numbers_of(data["frame_index"])
+            points = np.array(data["points"], dtype=float)
+            if points.shape != (len(frames), len(names), 3):
+                raise ValueError(f"'points' must be frames x joints x 3 = "
+                                 f"{len(frames)} x {len(names)} x 3")
+            cleaned = data.get("cleaned", False)
+            if not isinstance(cleaned, bool):
+                raise ValueError("'cleaned' must be true or false")
+            return cls(points=points, fps=file_fps(data["fps"]),
+                       image_size=image_size_of(data.get("image_size")), frame_index=frames,
+                       source=str(data.get("source", path)), joint_names=tuple(names),
+                       cleaned=cleaned)
 
     @classmethod
     def from_csv(cls, path: str | Path, fps: float | None = None) -> "SkeletonSequence":
         """Our CSV (frame, time_s, <joint>_x/_y/_conf); fps from the time column unless given."""
         table = _read_csv(path)
         names = tuple(c[:-5] for c in table.columns if c.endswith("_conf"))
-        try:
+        with _reading(path, "malformed tennis_coach keypoint CSV"):
             points = np.stack([table[[f"{n}_x", f"{n}_y", f"{n}_conf"]].to_numpy(float)
                                for n in names], axis=1)
-            frames = table["frame"].to_numpy(int)
-            time_s = table["time_s"].to_numpy(float)
-        except (KeyError, ValueError) as error:
-            raise InputError(path, f"malformed tennis_coach keypoint CSV ({error})") from None
-        if fps is None:
-            spans = np.diff(time_s) / np.maximum(np.diff(frames), 1)
-            fps = round(1.0 / float(np.median(spans)), 3) if spans.size else DEFAULT_KEYPOINT_FPS
-        return cls(points=points, fps=fps, frame_index=frames, source=str(path), joint_names=names)
+            frames = frame_numbers_of(table["frame"].to_numpy(float))
+            cleaned = set(table["cleaned"]) if "cleaned" in table else {0}
+            if not cleaned <= {0, 1}:
+                raise ValueError("column 'cleaned' must hold 0 or 1")
+            if fps is None:
+                fps = _fps_from_times(table["time_s"].to_numpy(float), frames)
+            return cls(points=points, fps=fps, frame_index=frames, source=str(path),
+                       joint_names=names, cleaned=cleaned == {1})
 
 
-def add_derived_joints(points: np.ndarray) -> np.ndarray:
+def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(T, K, 3) points of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS`."""
+    out = np.full((points.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
+    out[..., 2] = 0.0
+    for k, name in enumerate(names):
+        if name in JOINT_INDEX:
+            out[:, JOINT_INDEX[name]] = points[:, k]
+    derived = [name for name in DERIVED_JOINTS if name not in names]
+    return add_derived_joints(out, derived) if derived else out
+
+
+def add_derived_joints(points: np.ndarray,
+                       joints: tuple[str, ...] | list[str] = DERIVED_JOINTS) -> np.ndarray:
     """Fill `neck` and `pelvis` as the midpoints of shoulders and hips (min confidence)."""
     for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
                             ("pelvis", ("left_hip", "right_hip"))):
+        if derived not in joints:
+            continue
         ia, ib, k = JOINT_INDEX[a], JOINT_INDEX[b], JOINT_INDEX[derived]
         points[:, k, :2] = (points[:, ia, :2] + points[:, ib, :2]) / 2
         points[:, k, 2] = np.minimum(points[:, ia, 2], points[:, ib, 2])
@@ -277,12 +319,83 @@ def load_keypoints(path: str | Path, fps: float | None = None,
     raise InputError(path, "JSON is neither tennis_coach, MediaPipe nor COCO keypoints")
 
 
+def frame_numbers_of(values: Any) -> np.ndarray:
+    """Frame numbers as ints; ValueError unless whole, increasing and in [0, MAX_FRAME]."""
+    frames = np.asarray(values, dtype=float)
+    if frames.ndim != 1:
+        raise ValueError("frame numbers must be a flat list")
+    if not (np.isfinite(frames).all() and (frames >= 0).all() and (frames <= MAX_FRAME).all()
+            and (frames == np.round(frames)).all()):
+        raise ValueError(f"frame numbers must be whole numbers in [0, {MAX_FRAME:.0e}]")
+    if (np.diff(frames) <= 0).any():
+        raise ValueError("frame numbers must increase")
+    return frames.astype(int)
+
+
+def file_fps(value: Any) -> float:
+    """A frame rate read from a file; ValueError unless a number in (0, MAX_FPS]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_FPS:
+        raise ValueError(f"fps must be a number in (0, {MAX_FPS:g}], got {value!r}")
+    return float(value)
+
+
+def image_size_of(value: Any) -> tuple[int, int] | None:
+    """(width, height) from a file, or None; ValueError unless two whole positive numbers."""
+    if value is None:
+        return None
+    if not (isinstance(value, list) and len(value) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) and 0 < v <= MAX_IMAGE_SIDE_PX
+                    for v in value)):
+        raise ValueError(f"image_size must be [width, height] in pixels, got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+def _fps_from_times(time_s: np.ndarray, frames: np.ndarray) -> float:
+    """Frame rate from a time column: the median frame spacing."""
+    if len(frames) < 2:
+        return DEFAULT_KEYPOINT_FPS
+    spans = np.diff(time_s) / np.diff(frames)
+    span = float(np.median(spans))
+    if not (np.isfinite(span) and span > 1.0 / MAX_FPS):
+        raise ValueError("column time_s does not increase with the frame numbers")
+    return round(1.0 / span, 3)
+
+
+@contextlib.contextmanager
+def _reading(path: str | Path, what: str) -> Iterator[None]:
+    """Turn the errors malformed content raises while parsing into one InputError."""
+    try:
+        yield
+    except PARSE_ERRORS as error:
+        raise InputError(path, f"{what} ({_describe(error)})") from None
+
+
+def _describe(error: Exception) -> str:
+    if isinstance(error, KeyError):
+        return f"missing key {error}"
+    return str(error).splitlines()[0][:200] if str(error) else type(error).__name__
+
+
+def _sanitised(points: np.ndarray) -> np.ndarray:
+    """Non-finite or absurd positions become missing (NaN, confidence 0); confidences in [0, 1]."""
+    missing = ~(np.abs(points[..., :2]) <= MAX_ABS_COORDINATE).all(axis=-1)
+    conf = points[..., 2]
+    if not missing.any() and ((conf >= 0) & (conf <= 1)).all():
+        return points
+    points = points.copy()
+    points[missing, :2] = np.nan
+    points[..., 2] = np.where(missing, 0.0, np.clip(np.nan_to_num(conf, nan=0.0), 0.0, 1.0))
+    return points
+
+
 def _scale(xy: np.ndarray, image_size: tuple[int, int] | None) -> np.ndarray:
     return xy if image_size is None else xy * np.asarray(image_size, dtype=float)
 
 
 def _frame_number(image_id: Any) -> int:
-    return int(Path(str(image_id)).stem) if not isinstance(image_id, int) else image_id
+    """COCO image id: a frame number, or an image file name like `000042.jpg`."""
+    number = image_id if isinstance(image_id, int) else int(Path(str(image_id)).stem)
+    return int(frame_numbers_of([number])[0])
 
 
 def _check_file(path: Path) -> None:
@@ -297,7 +410,7 @@ def _read_json(path: str | Path) -> Any:
     _check_file(path)
     try:
         return json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
         raise InputError(path, f"not valid JSON ({error})") from None
 
 

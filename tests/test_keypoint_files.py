@@ -1,0 +1,225 @@
+"""Joints by name, the `cleaned` flag, and keypoint files mutated at random (hypothesis).
+
+Every reader must give a `SkeletonSequence` or raise `InputError`, whatever the file holds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tennis_coach.errors import InputError
+from tennis_coach.kinematics import joint_angles
+from tennis_coach.pose import SkeletonSequence, load_keypoints
+from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS, CANONICAL_JOINTS, COCO17_JOINTS
+from tennis_coach.synth import StrokeParams, render_stroke
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+N_FRAMES = 6
+
+
+@pytest.fixture(scope="module")
+def truth() -> SkeletonSequence:
+    """A rendered forehand's exact joints (canonical order)."""
+    clip = render_stroke(StrokeParams(duration_s=0.5, size=(320, 240)))
+    return clip.truth
+
+
+def test_permuted_joints_give_the_same_angles(truth):
+    order = np.random.default_rng(0).permutation(len(CANONICAL_JOINTS))
+    names = tuple(CANONICAL_JOINTS[k] for k in order)
+    permuted = SkeletonSequence(points=truth.points[:, order], fps=truth.fps, joint_names=names)
+    assert permuted.joint_names == CANONICAL_JOINTS
+    np.testing.assert_allclose(permuted.points, truth.points)
+    expected = joint_angles(truth)["right_elbow_deg"]
+    np.testing.assert_allclose(joint_angles(permuted)["right_elbow_deg"], expected)
+
+
+def test_missing_joints_are_nan_and_derived_joints_are_filled(truth):
+    keep = [name for name in CANONICAL_JOINTS
+            if name not in ("neck", "pelvis", "left_heel", "nose")][::-1]
+    points = truth.points[:, [CANONICAL_JOINTS.index(n) for n in keep]]
+    subset = SkeletonSequence(points=points, fps=truth.fps, joint_names=tuple(keep))
+    assert np.isnan(subset.joint_xy("left_heel")).all()
+    assert (subset.confidence[:, CANONICAL_JOINTS.index("nose")] == 0).all()
+    np.testing.assert_allclose(subset.joint_xy("neck"), truth.joint_xy("neck"))
+    np.testing.assert_allclose(subset.joint_xy("pelvis"), truth.joint_xy("pelvis"))
+    np.testing.assert_allclose(joint_angles(subset)["left_knee_deg"],
+                               joint_angles(truth)["left_knee_deg"])
+
+
+def test_duplicate_joint_names_are_refused(truth):
+    names = ("left_wrist", "left_wrist")
+    with pytest.raises(ValueError, match="duplicates"):
+        SkeletonSequence(points=truth.points[:, :2], fps=30.0, joint_names=names)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".csv"])
+def test_cleaned_flag_survives_our_files(tmp_path, truth, suffix):
+    for flag in (True, False):
+        path = truth.replace(cleaned=flag).save(tmp_path / f"k{int(flag)}{suffix}")
+        assert load_keypoints(path).cleaned is flag
+
+
+def test_our_json_without_a_joint_is_read_by_name(tmp_path, truth):
+    data = truth.to_json_dict()
+    k = data["joint_names"].index("right_elbow")
+    del data["joint_names"][k]
+    data["points"] = [[p for j, p in enumerate(frame) if j != k] for frame in data["points"]]
+    path = tmp_path / "no_elbow.json"
+    path.write_text(json.dumps(data))
+    seq = load_keypoints(path)
+    assert np.isnan(seq.joint_xy("right_elbow")).all()
+    np.testing.assert_allclose(seq.joint_xy("right_wrist"), truth.joint_xy("right_wrist"),
+                               atol=1e-3)
+
+
+def test_absurd_coordinates_are_missing(truth):
+    points = truth.points.copy()
+    points[0, 0, :2] = 1e300
+    points[1, 1, 2] = np.nan
+    seq = truth.replace(points=points)
+    assert np.isnan(seq.points[0, 0, :2]).all() and seq.points[0, 0, 2] == 0
+    assert seq.points[1, 1, 2] == 0
+
+
+# ----- valid files of every format, then mutated ---------------------------------------------
+def _ours(truth: SkeletonSequence) -> Any:
+    return truth.slice_frames(0, N_FRAMES).to_json_dict()
+
+
+def _mediapipe(truth: SkeletonSequence) -> Any:
+    width, height = truth.image_size
+    frames = []
+    for t in range(N_FRAMES):
+        marks = []
+        for name in BLAZEPOSE_LANDMARKS:
+            x, y = (truth.joint_xy(name)[t] / (width, height)
+                    if name in CANONICAL_JOINTS else (0.5, 0.5))
+            marks.append({"x": float(x), "y": float(y), "z": 0.0, "visibility": 0.9})
+        frames.append({"frame": t + 1, "landmarks": marks})
+    return {"landmarks_data": frames}
+
+
+def _coco(truth: SkeletonSequence) -> Any:
+    return [{"image_id": f"{t:06d}.jpg", "category_id": 1, "score": 2.0,
+             "keypoints": [float(v) for name in COCO17_JOINTS
+                           for v in (*truth.joint_xy(name)[t], 0.8)]}
+            for t in range(N_FRAMES)]
+
+
+def _table_as_records(table: pd.DataFrame) -> Any:
+    """A CSV as a list of rows (header first), so the same mutations apply to it."""
+    return [list(table.columns)] + table.astype(object).to_numpy().tolist()
+
+
+def _ours_csv(truth: SkeletonSequence) -> Any:
+    return _table_as_records(truth.slice_frames(0, N_FRAMES).to_dataframe())
+
+
+def _movenet_csv(truth: SkeletonSequence) -> Any:
+    width, height = truth.image_size
+    columns = {}
+    for name in COCO17_JOINTS:
+        xy = truth.joint_xy(name)[:N_FRAMES] / (width, height)
+        columns[f"{name}_y"], columns[f"{name}_x"] = xy[:, 1], xy[:, 0]
+    return _table_as_records(pd.DataFrame(columns))
+
+
+FORMATS = {"ours.json": _ours, "mediapipe.json": _mediapipe, "coco.json": _coco,
+           "ours.csv": _ours_csv, "movenet.csv": _movenet_csv}
+ODD_VALUES = st.sampled_from([None, math.nan, math.inf, -math.inf, "x", "", 1e308, -1e308,
+                              10 ** 30, -1, 0, True, [], {}, [1, 2], {"x": 1}])
+
+
+def _containers(data: Any, path: tuple = ()) -> list[tuple]:
+    """Paths to every list and dict inside `data` (the root too)."""
+    found = [path] if isinstance(data, (list, dict)) else []
+    children = (data.items() if isinstance(data, dict)
+                else enumerate(data) if isinstance(data, list) else [])
+    for key, value in children:
+        found += _containers(value, path + (key,))
+    return found
+
+
+def _at(data: Any, path: tuple) -> Any:
+    for key in path:
+        data = data[key]
+    return data
+
+
+@st.composite
+def mutations(draw, data: Any) -> Any:
+    """1-3 mutations: a value replaced, a key or item deleted, a list cut or extended."""
+    data = json.loads(json.dumps(data))  # deep copy
+    for _ in range(draw(st.integers(1, 3))):
+        containers = _containers(data)
+        target = _at(data, draw(st.sampled_from(containers)))
+        if not target:
+            continue
+        keys = list(target) if isinstance(target, dict) else list(range(len(target)))
+        key = draw(st.sampled_from(keys))
+        action = draw(st.sampled_from(["replace", "delete", "cut", "extend"]))
+        if action == "replace":
+            target[key] = draw(ODD_VALUES)
+        elif action == "delete":
+            del target[key]
+        elif action == "cut" and isinstance(target, list):
+            del target[draw(st.integers(0, len(target))):]
+        elif action == "extend" and isinstance(target, list):
+            target.extend([target[-1], draw(ODD_VALUES)][:draw(st.integers(1, 2))])
+    return data
+
+
+def _write(path: Path, data: Any) -> None:
+    if path.suffix == ".json":
+        path.write_text(json.dumps(data))  # NaN and Infinity as Python's json writes them
+    else:
+        rows = data if isinstance(data, list) else [[data]]
+        path.write_text("\n".join(",".join(_cell(v) for v in (row if isinstance(row, list)
+                                                              else [row])) for row in rows))
+
+
+def _cell(value: Any) -> str:
+    return "" if value is None else str(value).replace(",", ";")
+
+
+@pytest.mark.parametrize("name", sorted(FORMATS))
+def test_valid_files_are_read(tmp_path, truth, name):
+    path = tmp_path / name
+    _write(path, FORMATS[name](truth))
+    seq = load_keypoints(path)
+    assert seq.n_frames == N_FRAMES and seq.detected().all()
+
+
+@pytest.mark.parametrize("name", sorted(FORMATS))
+def test_mutated_files_give_a_sequence_or_an_input_error(tmp_path_factory, truth, name):
+    valid = FORMATS[name](truth)
+    folder = tmp_path_factory.mktemp(name.replace(".", "_"))
+
+    @settings(max_examples=120, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    @given(mutations(valid))
+    def check(data: Any) -> None:
+        path = folder / name
+        _write(path, data)
+        try:
+            seq = load_keypoints(path)
+        except InputError as error:
+            assert str(path) in str(error)
+            return
+        assert isinstance(seq, SkeletonSequence)
+        assert seq.points.shape[1:] == (len(CANONICAL_JOINTS), 3)
+        assert not np.isinf(seq.points).any()
+        assert ((seq.confidence >= 0) & (seq.confidence <= 1)).all()
+
+    check()
