@@ -21,11 +21,12 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import ROOT, require_shared_data, save_results  # noqa: E402
 
+from tennis_coach.classify.training import pose_cache_path  # noqa: E402
 from tennis_coach.pipeline import PoseOptions, extract_skeleton  # noqa: E402
 from tennis_coach.pose import load_keypoints  # noqa: E402
 from tennis_coach.pose.skeleton import BODY12_JOINTS  # noqa: E402
 
-CACHE = ROOT / ".cache" / "strokes7"
+TRAIN_CACHE = ROOT / ".cache"  # `tennis-coach train --cache-dir` default
 
 
 def box_containment(run, min_conf: float = 0.5) -> tuple[int, int]:
@@ -65,9 +66,7 @@ def detection() -> dict:
             if use_crop:
                 row["box_inside"], row["box_total"] = box_containment(run)
                 row["fg_ms"] = float(np.median(run.foreground_ms))
-                out = CACHE / clip.parent.name / f"{clip.stem}.json"
-                out.parent.mkdir(parents=True, exist_ok=True)
-                run.skeleton.save(out)
+                run.skeleton.save(pose_cache_path(clip, TRAIN_CACHE))  # what `train` reads
             rows.append(row)
         print(f"[{k + 1}/{len(clips)}] {clip.parent.name}/{clip.name}", file=sys.stderr)
     table = pd.DataFrame(rows)

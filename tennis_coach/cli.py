@@ -8,13 +8,19 @@ and exit code 2; `--debug` shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import logging
 import sys
 from pathlib import Path
 
-from tennis_coach.errors import InputError
+from tennis_coach import __version__
+from tennis_coach.errors import LOGGER, InputError
 
 EXIT_INPUT_ERROR = 2
 EXIT_INTERNAL_ERROR = 1
+DEBUG_HELP = "show the traceback of an error"
+QUIET_HELP = "print nothing but errors (no progress bar, summary or warnings)"
 
 
 def _add_pose_options(parser: argparse.ArgumentParser) -> None:
@@ -23,16 +29,29 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cutoff-hz", type=float, default=None,
                         help="Butterworth low-pass cutoff for keypoints (default from config, 6 Hz)")
     hand = parser.add_mutually_exclusive_group()
-    hand.add_argument("--left-handed", dest="handedness", action="store_const", const="left")
-    hand.add_argument("--right-handed", dest="handedness", action="store_const", const="right")
-    parser.set_defaults(handedness="auto")
+    hand.add_argument("--left-handed", dest="handedness", action="store_const", const="left",
+                      help="the player is left-handed (default: detected from wrist speed)")
+    hand.add_argument("--right-handed", dest="handedness", action="store_const", const="right",
+                      help="the player is right-handed (default: detected from wrist speed)")
     parser.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
                         help="the clip plays FACTOR times slower than real time (e.g. 4)")
     parser.add_argument("--no-crop", action="store_true",
                         help="run the pose model on full frames instead of the player crop")
     parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
     parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_common_options(parser: argparse.ArgumentParser) -> None:
+    """--debug and --quiet on every subcommand (and theirs), after the subcommand's name."""
+    for action in parser._actions:  # argparse keeps its subparsers only there
+        if isinstance(action, argparse._SubParsersAction):
+            for subparser in action.choices.values():
+                if "--debug" not in subparser._option_string_actions:
+                    subparser.add_argument("--debug", action="store_true",
+                                           default=argparse.SUPPRESS, help=DEBUG_HELP)
+                if "--quiet" not in subparser._option_string_actions:
+                    subparser.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+                _add_common_options(subparser)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -40,27 +59,30 @@ def _build_parser() -> argparse.ArgumentParser:
         prog="tennis-coach",
         description="Tennis stroke analysis from video: skeleton, joint angles, correction.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true", help=DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="render a synthetic stroke clip and run the pipeline on it")
-    demo.add_argument("-o", "--outdir", type=Path, default=Path("demo_out"))
-    demo.add_argument("--quiet", action="store_true", help="no progress bar")
+    demo.add_argument("-o", "--outdir", type=Path, default=Path("demo_out"),
+                      help="output folder (default demo_out)")
 
     pose = sub.add_parser("pose", help="video or keypoint file -> keypoints, joint angles, plot")
     pose.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")
-    pose.add_argument("-o", "--outdir", type=Path, required=True)
+    pose.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
     _add_pose_options(pose)
 
     sim = sub.add_parser("simulate", help="reproduce the paper's tracking-model figures")
-    sim.add_argument("--figure", choices=["2", "3", "4", "8", "9", "10", "all"], default="all")
-    sim.add_argument("-o", "--outdir", type=Path, required=True)
+    sim.add_argument("--figure", choices=["2", "3", "4", "8", "9", "10", "all"], default="all",
+                     help="which of the paper's figures (default all)")
+    sim.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
     sim.add_argument("--config", type=Path, default=None, help="TOML file of model parameters")
 
     train = sub.add_parser("train", help="train the stroke classifier on class-named subfolders")
     train.add_argument("data", type=Path,
                        help="folder of class-named subfolders of clips or keypoint files")
-    train.add_argument("-o", "--output", type=Path, required=True, help="model file (.joblib)")
+    train.add_argument("-o", "--output", type=Path, required=True,
+                       help="model file to write (.skops)")
     train.add_argument("--cache-dir", type=Path, default=Path(".cache"),
                        help="where pose results of videos are cached (default .cache)")
     train.add_argument("--blocks", type=int, default=5,
@@ -68,11 +90,10 @@ def _build_parser() -> argparse.ArgumentParser:
     train.add_argument("--particles", type=int, default=10, help="PSO particles (default 10)")
     train.add_argument("--iterations", type=int, default=10, help="PSO iterations (default 10)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    train.add_argument("--quiet", action="store_true", help="no progress bars")
 
     analyze = sub.add_parser("analyze", help="find every stroke in a clip and name it")
     analyze.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")
-    analyze.add_argument("-o", "--outdir", type=Path, required=True)
+    analyze.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
     analyze.add_argument("--model", type=Path, default=None,
                          help="stroke model file (default: the shipped strokes7 model)")
     analyze.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
@@ -82,11 +103,10 @@ def _build_parser() -> argparse.ArgumentParser:
                               const="left", help="the player is left-handed (default: detected)")
     analyze_hand.add_argument("--right-handed", dest="handedness", action="store_const",
                               const="right", help="the player is right-handed (default: detected)")
-    analyze.set_defaults(handedness="auto")
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
-    analyze.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_common_options(parser)
     return parser
 
 
@@ -104,9 +124,9 @@ def _cmd_pose(args: argparse.Namespace) -> None:
         start_frame=args.start,
         end_frame=args.end,
         cutoff_hz=args.cutoff_hz,
-        handedness=None if args.handedness == "auto" else args.handedness,
+        handedness=args.handedness,
         slow_motion=args.slow_motion,
-        use_crop=None if not args.no_crop else False,
+        use_crop=False if args.no_crop else None,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet)
@@ -142,9 +162,9 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     from tennis_coach.analysis import run_analyze_command
     from tennis_coach.pipeline import PoseOptions
 
-    options = PoseOptions.from_config(args.config, use_crop=not args.no_crop,
-                                      slow_motion=args.slow_motion)
-    run_analyze_command(args.clip, args.outdir, args.model, args.handedness, options,
+    options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
+                                      slow_motion=args.slow_motion, handedness=args.handedness)
+    run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
                         progress=not args.quiet)
 
 
@@ -152,10 +172,35 @@ COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
             "train": _cmd_train, "analyze": _cmd_analyze}
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse an unusable output folder (or the folder of an output file) before any work."""
+    from tennis_coach.files import check_output_dir
+
+    if getattr(args, "outdir", None) is not None:
+        check_output_dir(args.outdir)
+    if getattr(args, "output", None) is not None:
+        if args.output.is_dir():
+            raise InputError(args.output, "is a folder, expected a file name")
+        check_output_dir(args.output.parent)
+
+
+def _show_warnings(quiet: bool) -> None:
+    """Warnings of the `tennis_coach` logger as one stderr line each; none with --quiet."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("tennis-coach: warning: %(message)s"))
+    LOGGER.handlers[:] = [handler]
+    LOGGER.propagate = False
+    LOGGER.setLevel(logging.ERROR if quiet else logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
+    _show_warnings(args.quiet)
     try:
-        COMMANDS[args.command](args)
+        with (contextlib.redirect_stdout(io.StringIO()) if args.quiet
+              else contextlib.nullcontext()):
+            _check_outputs(args)
+            COMMANDS[args.command](args)
     except InputError as error:
         if args.debug:
             raise

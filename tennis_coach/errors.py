@@ -1,8 +1,13 @@
-"""The one exception type the CLI turns into a single error line."""
+"""The one exception type the CLI turns into a single error line, and warnings for the user."""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
+
+# Warnings for the user go to this logger: the CLI prints them as `tennis-coach: warning: ...`
+# on stderr (none with --quiet); a library user gets Python's default handling of logging.
+LOGGER = logging.getLogger("tennis_coach")
 
 
 class InputError(Exception):
@@ -12,3 +17,8 @@ class InputError(Exception):
         self.path = None if path is None else Path(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path is not None else problem)
+
+
+def warn(path: str | Path | None, problem: str) -> None:
+    """Tell the user about a doubtful input or result that does not stop the run."""
+    LOGGER.warning("%s", problem if path is None else f"{path}: {problem}")

@@ -8,8 +8,9 @@ skeleton (from video or from a keypoint file) into cleaned keypoints, angles and
 from __future__ import annotations
 
 import json
+import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from itertools import chain, islice
 from pathlib import Path
 from typing import Any
@@ -19,9 +20,9 @@ import pandas as pd
 
 from tennis_coach import kinematics
 from tennis_coach.config import build, load_toml, override
-from tennis_coach.errors import InputError
+from tennis_coach.errors import InputError, warn
+from tennis_coach.files import OutputSet, check_output_dir, output_stem, write_atomic
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
-from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.video import iter_frames, prefetch, probe
@@ -30,6 +31,13 @@ KEYPOINT_SUFFIXES = {".json", ".csv"}
 PRIME_FRAMES = 15  # frames read ahead to start the background model
 SEED_MIN_VISIBILITY = 0.5
 VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variable frame rate
+MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
+# What `pose` writes for a clip `<stem>.mp4`: output key -> file name suffix.
+POSE_OUTPUTS = {
+    "keypoints_json": ".keypoints.json", "keypoints_csv": ".keypoints.csv",
+    "raw_keypoints_json": ".raw_keypoints.json", "angles_csv": ".angles.csv",
+    "angles_png": ".angles.png", "video": ".annotated.mp4", "summary": ".summary.json",
+}
 
 
 @dataclass(frozen=True)
@@ -51,20 +59,67 @@ class PoseOptions:
     @classmethod
     def from_config(cls, path: Path | None = None, *, cutoff_hz: float | None = None,
                     **changes: Any) -> "PoseOptions":
-        """Packaged defaults, then the TOML file at `path`, then the given non-None options."""
+        """Packaged defaults, then the TOML file at `path`, then the given non-None options.
+
+        Values from the file are checked naming the file, options naming the option
+        (`--cutoff-hz`, `--slow-motion`, `--start`, `--end`); InputError on the first problem.
+        """
         config = load_toml(path)
-        base = build(cls, config["pose"], path)
         options = override(
-            base, foreground=build(ForegroundConfig, config["foreground"], path),
-            kinematics=override(build(kinematics.KinematicsConfig, config["kinematics"], path),
-                                cutoff_hz=cutoff_hz))
-        options = override(options, **changes)
-        if options.handedness not in ("auto", "right", "left"):
-            raise InputError(path, f"handedness must be auto, right or left, got "
-                                   f"{options.handedness!r}")
-        if not options.slow_motion > 0:
-            raise InputError(path, f"slow_motion must be positive, got {options.slow_motion}")
+            build(cls, config["pose"]), foreground=build(ForegroundConfig, config["foreground"]),
+            kinematics=build(kinematics.KinematicsConfig, config["kinematics"]))
+        _check_values(options, path)
+        given = {k: v for k, v in changes.items() if v is not None}
+        options = override(options, **given)
+        if cutoff_hz is not None:
+            options = replace(options, kinematics=replace(options.kinematics, cutoff_hz=cutoff_hz))
+            given["cutoff_hz"] = cutoff_hz
+        _check_values(options, None, given)
         return options
+
+
+# Option checks: field -> (command-line option, test, what the value must be).
+OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
+    "cutoff_hz": ("--cutoff-hz", lambda v: math.isfinite(v) and v > 0,
+                  "positive and finite (Hz)"),
+    "slow_motion": ("--slow-motion", lambda v: math.isfinite(v) and v > 0,
+                    "positive and finite"),
+    "handedness": ("--left-handed/--right-handed", lambda v: v in ("auto", "right", "left"),
+                   '"auto", "right" or "left"'),
+    "start_frame": ("--start", lambda v: v >= 0, "a frame number >= 0"),
+    "min_detection_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "min_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "crop_margin": ("", lambda v: v >= 0, ">= 0"),
+    "min_crop_px": ("", lambda v: v > 0, "> 0"),
+    "max_side_px": ("", lambda v: v >= 64, ">= 64"),
+    "hampel_window": ("", lambda v: v >= 1, ">= 1"),
+    "max_gap_frames": ("", lambda v: v >= 0, ">= 0"),
+    "filter_order": ("", lambda v: 1 <= v <= 8, "in [1, 8]"),
+}
+
+
+def _check_values(options: PoseOptions, path: Path | None,
+                  given: dict[str, Any] | None = None) -> None:
+    """InputError naming the file (`given` None) or the option of the first bad value."""
+    values = {**asdict(options.kinematics), **asdict(options)}
+    for name, (option, test, must_be) in OPTION_CHECKS.items():
+        if given is None and not test(values[name]):
+            raise InputError(path, f"{name} must be {must_be}, got {values[name]!r}")
+        if given is not None and name in given and not test(values[name]):
+            raise InputError(option, f"must be {must_be}, got {values[name]!r}")
+    end = options.end_frame
+    if given is not None and end is not None and end <= options.start_frame:
+        raise InputError("--end", f"must be after --start ({options.start_frame}), got {end}")
+
+
+def check_cutoff(options: PoseOptions, fps: float, path: str | Path) -> None:
+    """InputError unless the low-pass cutoff is below the Nyquist frequency of `fps`."""
+    nyquist_hz = fps / 2
+    if options.kinematics.cutoff_hz >= nyquist_hz:
+        motion = f" x slow motion {options.slow_motion:g}" if options.slow_motion != 1 else ""
+        raise InputError(path, f"cutoff_hz {options.kinematics.cutoff_hz:g} Hz is at or above "
+                               f"the Nyquist frequency {nyquist_hz:g} Hz of this clip "
+                               f"({fps:g} fps{motion}): give a lower --cutoff-hz")
 
 
 @dataclass(frozen=True)
@@ -127,6 +182,10 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     from tennis_coach.pose.mediapipe_backend import BlazePose
 
     info = probe(path)
+    check_cutoff(options, info.fps * options.slow_motion, path)
+    if info.n_frames and options.start_frame >= info.n_frames:
+        raise InputError(path, f"--start {options.start_frame} is past the clip's last frame "
+                               f"({info.n_frames - 1})")
     frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
                                   options.max_side_px))
     first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
@@ -243,16 +302,30 @@ def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     """
     path = Path(path)
     if path.suffix.lower() in KEYPOINT_SUFFIXES:
-        seq = load_keypoints(path)
-        stop = options.end_frame if options.end_frame is not None else seq.n_frames
-        seq = seq.slice_frames(options.start_frame, stop)
-        if seq.n_frames == 0 or not seq.detected().any():
+        seq = frame_range(load_keypoints(path), options.start_frame, options.end_frame, path)
+        check_cutoff(options, seq.fps * options.slow_motion, path)
+        if not seq.detected().any():
             raise InputError(path, "no frame with a skeleton in the keypoint file")
         run = None
     else:
         run = extract_skeleton(path, options, progress)
         seq = run.skeleton
     return seq.replace(fps=seq.fps * options.slow_motion), run
+
+
+def frame_range(seq: SkeletonSequence, start_frame: int, end_frame: int | None,
+                path: str | Path) -> SkeletonSequence:
+    """The frames numbered [start_frame, end_frame) of a keypoint file; InputError if none."""
+    keep = (seq.frame_index >= start_frame) & (
+        seq.frame_index < (end_frame if end_frame is not None else np.inf))
+    if not seq.n_frames:
+        raise InputError(path, "the keypoint file has no frame")
+    if not keep.any():
+        raise InputError(path, f"no frame numbered in [{start_frame}, {end_frame or 'end'}) "
+                               f"(the file has frames {seq.frame_index[0]}-"
+                               f"{seq.frame_index[-1]})")
+    first, last = np.flatnonzero(keep)[[0, -1]]
+    return seq.slice_frames(int(first), int(last) + 1)
 
 
 def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptions()) -> PoseResult:
@@ -268,46 +341,74 @@ def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptio
 
 def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video: bool = False,
                      progress: bool = True) -> dict[str, Any]:
-    """`tennis-coach pose`: keypoints, angles, plot (and an annotated video) in `outdir`."""
+    """`tennis-coach pose`: keypoints, angles, plot (and an annotated video) in `outdir`.
+
+    The outputs replace those of an earlier run on the same clip all together (`OutputSet`).
+    """
+    clip = Path(clip)
+    if write_video and clip.suffix.lower() in KEYPOINT_SUFFIXES:
+        raise InputError(clip, "--video needs a video input, not a keypoint file")
+    check_output_dir(outdir)
     raw, run = load_skeleton(clip, options, progress)
     result = angles_from_skeleton(raw, options)
-    files = write_pose_outputs(result, outdir, Path(clip).stem)
-    if write_video:
-        if run is None:
-            raise InputError(clip, "--video needs a video input, not a keypoint file")
-        from tennis_coach.report.annotated_video import write_annotated_video
+    stem = output_stem(clip)
+    with OutputSet(outdir, replaces=[f"{stem}{suffix}" for suffix in POSE_OUTPUTS.values()]) as outputs:
+        files = write_pose_outputs(result, outputs, stem)
+        if write_video:
+            from tennis_coach.report.annotated_video import write_annotated_video
 
-        files["video"] = str(write_annotated_video(clip, result, run.boxes_px, options,
-                                                   outdir / f"{Path(clip).stem}.annotated.mp4"))
-    summary = _summary(clip, result, run, files)
-    write_atomic(outdir / f"{Path(clip).stem}.summary.json", json.dumps(summary, indent=2))
+            name = f"{stem}.annotated.mp4"
+            write_annotated_video(clip, result, run.boxes_px, options, outputs.path(name))
+            files["video"] = str(outputs.final(name))
+        summary = _summary(clip, result, run, files)
+        name = f"{stem}.summary.json"
+        write_atomic(outputs.path(name), json.dumps(summary, indent=2))
+    if summary["warning"]:
+        warn(clip, summary["warning"])
     _print_summary(summary)
     return summary
 
 
-def write_pose_outputs(result: PoseResult, outdir: Path, stem: str) -> dict[str, str]:
-    """Keypoints (JSON, CSV), angles CSV with velocities, and the angle plot."""
+def write_pose_outputs(result: PoseResult, outputs: OutputSet, stem: str) -> dict[str, str]:
+    """Keypoints (JSON, CSV), angles CSV with velocities, and the angle plot, into `outputs`;
+    returns their final paths."""
     from tennis_coach.report.angles_plot import plot_angles
 
-    outdir.mkdir(parents=True, exist_ok=True)
-    files = {
-        "keypoints_json": result.cleaned.save(outdir / f"{stem}.keypoints.json"),
-        "keypoints_csv": result.cleaned.save(outdir / f"{stem}.keypoints.csv"),
-        "raw_keypoints_json": result.raw.save(outdir / f"{stem}.raw_keypoints.json"),
-    }
+    names = {key: f"{stem}{suffix}" for key, suffix in POSE_OUTPUTS.items()}
+    result.cleaned.save(outputs.path(names["keypoints_json"]))
+    result.cleaned.save(outputs.path(names["keypoints_csv"]))
+    result.raw.save(outputs.path(names["raw_keypoints_json"]))
     table = result.angles.merge(result.velocities, on="time_s")
-    angles_csv = outdir / f"{stem}.angles.csv"
-    write_atomic(angles_csv, table.to_csv(index=False, float_format="%.3f"))
-    files["angles_csv"] = angles_csv
-    files["angles_png"] = plot_angles(result.angles, result.handedness,
-                                      outdir / f"{stem}.angles.png", title=stem)
-    return {k: str(v) for k, v in files.items()}
+    write_atomic(outputs.path(names["angles_csv"]), table.to_csv(index=False, float_format="%.3f"))
+    plot_angles(result.angles, result.handedness, outputs.path(names["angles_png"]),
+                title=plot_title(stem))
+    return {key: str(outputs.final(names[key])) for key in
+            ("keypoints_json", "keypoints_csv", "raw_keypoints_json", "angles_csv", "angles_png")}
+
+
+def plot_title(text: str) -> str:
+    """`text` as matplotlib draws it: `$` escaped (no mathtext), glyphs the font lacks as `?`."""
+    from matplotlib import font_manager, ft2font
+
+    font = ft2font.FT2Font(font_manager.findfont(font_manager.FontProperties()))
+    return "".join("?" if not font.get_char_index(ord(c)) else "\\$" if c == "$" else c
+                   for c in text)
+
+
+def detection_warning(n_detected: int, n_frames: int,
+                      min_fraction: float = MIN_DETECTION_FRACTION) -> str | None:
+    """The warning for a clip whose skeleton was found in under `min_fraction` of its frames."""
+    if n_frames and n_detected < min_fraction * n_frames:
+        return (f"skeleton found in {n_detected} of {n_frames} frames: "
+                "player too small or out of view")
+    return None
 
 
 def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "input": str(clip), "frames": result.raw.n_frames, "fps": result.raw.fps,
         "frames_with_skeleton": int(result.raw.detected().sum()),
+        "warning": detection_warning(int(result.raw.detected().sum()), result.raw.n_frames),
         "handedness": result.handedness, "cleaning": asdict(result.report),
         "cleaning_summary": result.report.summary(), "files": files,
     }

@@ -131,7 +131,7 @@ def test_analyze_finds_and_names_strokes_of_a_keypoint_file(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["missing.json"], "file not found"),
-    (["{clip}", "--slow-motion", "0"], "slow_motion must be positive"),
+    (["{clip}", "--slow-motion", "0"], "--slow-motion: must be positive"),
     (["{clip}", "--model", "{bad_model}"], "not a readable model file"),
 ])
 def test_analyze_errors_are_one_line_and_exit_2(tmp_path, capsys, args, message):

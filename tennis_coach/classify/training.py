@@ -2,8 +2,10 @@
 
 A dataset is a folder of class-named subfolders holding clips (videos) or keypoint files, like
 `strokes7/<class>/<class><n>.mp4`. Videos go through the pose pipeline once: the raw skeleton is
-cached as `<cache_dir>/<dataset folder name>/<class>/<clip stem>.json` and reused while it is
-newer than the clip.
+cached as `<cache_dir>/pose/<sha1 of the clip's bytes>-<sha1 of the pose options>.json`, so a
+renamed or moved clip reuses it and another clip of the same name never does.
+
+Models are skops archives (`StrokeModel.save`, `load_model`): no pickle, only trusted types.
 
 Folds: within every class, clips are ordered by the number in their file name and cut into
 `n_blocks` blocks of consecutive numbers (strokes7: n 1-4, 5-8, ..., 17-20); block k of every
@@ -13,14 +15,17 @@ train and test. The PSO search inside each training fold uses the remaining bloc
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 import io
+import json
 import platform
 import re
 import time
+import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
-from importlib import metadata
+from dataclasses import asdict, dataclass, field, replace
+from importlib import metadata, resources
 from pathlib import Path
 from typing import Any
 
@@ -31,23 +36,34 @@ from sklearn.metrics import accuracy_score, confusion_matrix, recall_score
 from tqdm import tqdm
 
 from tennis_coach.classify.psosvc import PSOSVC
-from tennis_coach.errors import InputError
+from tennis_coach.errors import InputError, warn
 from tennis_coach.features import FeatureConfig, pair_matrix
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
 KEYPOINT_SUFFIXES = {".json", ".csv"}
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-DEFAULT_MODEL = MODELS_DIR / "strokes7_psosvc.joblib"
-MODEL_FORMAT = "tennis_coach.stroke_model/1"
+DEFAULT_MODEL_FILE = "strokes7_psosvc.skops"
+MODEL_FORMAT = "tennis_coach.stroke_model/2"  # /1: joblib pickles of tennis-coach 0.1.0
+# The only types `load_model` lets skops build, besides its own safe set (numpy, scikit-learn).
+TRUSTED_TYPES = (
+    "tennis_coach.classify.training.StrokeModel",
+    "tennis_coach.classify.training.MirrorAveragedClassifier",
+    "tennis_coach.classify.psosvc.PSOSVC",
+    "tennis_coach.features.FeatureConfig",
+    "tennis_coach.kinematics.KinematicsConfig",
+    "sklearn.calibration._CalibratedClassifier",
+    "sklearn.calibration._SigmoidCalibration",
+)
+VERSIONED = ("tennis-coach", "numpy", "scipy", "scikit-learn", "skops")
+RETRAIN = "retrain with `tennis-coach train DATA -o MODEL.skops`"
 # The 5 stroke families of the issue: backhand includes the slice, both volleys are volleys.
 STROKE_FAMILIES = {
     "forehand": "forehand", "backhand": "backhand", "b_slice": "backhand",
     "f_volley": "volley", "b_volley": "volley", "serve": "serve", "smash": "smash",
 }
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "pandas", "scikit-learn", "pyswarms",
-                  "joblib", "mediapipe")
+                  "skops", "mediapipe")
 
 
 # ----- datasets --------------------------------------------------------------------------------
@@ -128,18 +144,43 @@ def block_groups(labels: np.ndarray, clip_numbers: np.ndarray, n_blocks: int = 5
     return groups
 
 
-def cached_skeleton(path: Path, dataset_root: Path, cache_dir: Path) -> SkeletonSequence:
+def pose_cache_path(path: Path, cache_dir: Path, options: Any = None) -> Path:
+    """`<cache_dir>/pose/<sha1 of the clip's bytes>-<sha1 of the pose options>.json`."""
+    from tennis_coach.pipeline import PoseOptions
+
+    content = hashlib.sha1(path.read_bytes()).hexdigest()
+    settings = json.dumps(asdict(options or PoseOptions()), sort_keys=True, default=str)
+    return cache_dir / "pose" / f"{content}-{hashlib.sha1(settings.encode()).hexdigest()[:12]}.json"
+
+
+def cached_skeleton(path: Path, cache_dir: Path) -> SkeletonSequence:
     """Raw skeleton of a keypoint file, or of a video through the pose cache."""
     if path.suffix.lower() in KEYPOINT_SUFFIXES:
         return load_keypoints(path)
-    cache = cache_dir / dataset_root.name / path.parent.name / f"{path.stem}.json"
-    if cache.exists() and cache.stat().st_mtime >= path.stat().st_mtime:
+    cache = pose_cache_path(path, cache_dir)
+    legacy = _legacy_cache(path, cache_dir)
+    if legacy is not None and not cache.exists():
+        write_atomic(cache, legacy.read_bytes())
+    if cache.exists():
         return load_keypoints(cache)
     from tennis_coach.pipeline import extract_skeleton
 
     skeleton = extract_skeleton(path).skeleton
     skeleton.save(cache)
     return skeleton
+
+
+def _legacy_cache(path: Path, cache_dir: Path) -> Path | None:
+    """An entry of the name-keyed cache of tennis-coach 0.1.0
+    (`<cache_dir>/<dataset>/<class>/<stem>.json`), if it was made from this very file."""
+    legacy = cache_dir / path.parents[1].name / path.parent.name / f"{path.stem}.json"
+    if not (legacy.is_file() and legacy.stat().st_mtime >= path.stat().st_mtime):
+        return None
+    try:
+        source = json.loads(legacy.read_text()).get("source", "")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return legacy if source and Path(source).resolve() == path.resolve() else None
 
 
 def load_skeletons(dataset: StrokeDataset, cache_dir: Path, progress: bool = True
@@ -149,7 +190,7 @@ def load_skeletons(dataset: StrokeDataset, cache_dir: Path, progress: bool = Tru
     skeletons, kept, skipped = [], [], {}
     for k, path in enumerate(tqdm(dataset.paths, desc="pose", disable=not progress)):
         try:
-            skeletons.append(cached_skeleton(path, dataset.root, cache_dir))
+            skeletons.append(cached_skeleton(path, cache_dir))
             kept.append(k)
         except InputError as error:
             skipped[str(path)] = error.problem
@@ -284,6 +325,7 @@ class StrokeModel:
     feature_config: FeatureConfig = field(default_factory=FeatureConfig)
     info: dict[str, Any] = field(default_factory=dict)
     format: str = MODEL_FORMAT
+    versions: dict[str, str] = field(default_factory=dict)  # libraries that made the model
 
     @property
     def classes(self) -> list[str]:
@@ -294,28 +336,80 @@ class StrokeModel:
         return self.estimator.predict_proba(np.asarray(pair)[None])[0]
 
     def save(self, path: Path) -> Path:
-        import joblib
+        """Write as a skops archive (no pickle), recording the library versions if not yet."""
+        import skops.io as sio
 
-        buffer = io.BytesIO()
-        joblib.dump(self, buffer, compress=3)
-        write_atomic(path, buffer.getvalue())
+        model = self if self.versions else replace(self, versions=library_versions(VERSIONED))
+        write_atomic(path, sio.dumps(model, compression=zipfile.ZIP_DEFLATED))
         return path
 
 
+def default_model_path() -> Path:
+    """The shipped strokes7 model, as installed with the package `tennis_coach.models`."""
+    return Path(str(resources.files("tennis_coach.models").joinpath(DEFAULT_MODEL_FILE)))
+
+
+DEFAULT_MODEL = default_model_path()
+
+
 def load_model(path: str | Path | None = None) -> StrokeModel:
-    """A model written by `StrokeModel.save` (default: the shipped strokes7 model)."""
-    import joblib
+    """A model written by `StrokeModel.save` (default: the shipped strokes7 model).
+
+    The file is read with skops, which builds only the types in `TRUSTED_TYPES` (never runs
+    code from the file); anything else gets one InputError saying what the file is.
+    """
+    import skops.io as sio
 
     path = Path(path) if path is not None else DEFAULT_MODEL
     if not path.is_file():
-        raise InputError(path, "model file not found (train one with `tennis-coach train`)")
+        raise InputError(path, f"model file not found ({RETRAIN})")
+    if not zipfile.is_zipfile(path):
+        raise InputError(path, f"not a readable model file: {_foreign_kind(path)} ({RETRAIN})")
     try:
-        model = joblib.load(path)
-    except Exception as error:  # joblib/pickle raise many types on a foreign or corrupt file
-        raise InputError(path, f"not a readable model file ({error.__class__.__name__})") from None
-    if getattr(model, "format", None) != MODEL_FORMAT:
-        raise InputError(path, "not a tennis_coach stroke model")
+        untrusted = sorted(set(sio.get_untrusted_types(file=path)) - set(TRUSTED_TYPES))
+    except Exception as error:  # skops raises many types on a zip that is not its own
+        raise InputError(path, f"not a readable model file: a zip archive but no skops model "
+                               f"({type(error).__name__}; {RETRAIN})") from None
+    if untrusted:
+        raise InputError(path, f"refused: the file holds types a stroke model never has "
+                               f"({', '.join(untrusted[:3])}); use models from `tennis-coach "
+                               f"train`")
+    try:
+        model = sio.load(path, trusted=list(TRUSTED_TYPES))
+    except Exception as error:  # the archive's content does not fit these library versions
+        raise InputError(path, f"cannot be read with {_versions_text()} "
+                               f"({type(error).__name__}): {RETRAIN}") from None
+    if not isinstance(model, StrokeModel) or model.format != MODEL_FORMAT:
+        found = getattr(model, "format", type(model).__name__)
+        raise InputError(path, f"not a tennis_coach stroke model of format {MODEL_FORMAT} "
+                               f"(found {found}): {RETRAIN}")
+    _warn_if_versions_differ(path, model.versions)
     return model
+
+
+def _foreign_kind(path: Path) -> str:
+    """What a file that is not a skops archive looks like."""
+    with path.open("rb") as file:
+        head = file.read(2)
+    if head[:1] == b"\x80":
+        return "a Python pickle, refused because loading it could run code"
+    if head[:1] == b"\x78":  # zlib: how joblib compresses (tennis-coach 0.1.0 models)
+        return "a compressed joblib pickle, refused because loading it could run code"
+    return "not a skops archive"
+
+
+def _versions_text(names: Sequence[str] = ("scikit-learn", "skops")) -> str:
+    installed = library_versions(names)
+    return ", ".join(f"{name} {installed[name]}" for name in names)
+
+
+def _warn_if_versions_differ(path: Path, made_with: dict[str, str]) -> None:
+    """Warn when the model was made with another minor version of scikit-learn."""
+    made = made_with.get("scikit-learn", "unknown")
+    here = library_versions(("scikit-learn",))["scikit-learn"]
+    if made.split(".")[:2] != here.split(".")[:2]:
+        warn(path, f"model made with scikit-learn {made}, this is {here}: if the classes look "
+                   f"wrong, {RETRAIN}")
 
 
 # ----- training --------------------------------------------------------------------------------
@@ -329,6 +423,14 @@ class TrainingOptions:
     random_state: int = 0
     feature_config: FeatureConfig = field(default_factory=FeatureConfig)
 
+    def __post_init__(self) -> None:
+        for option, value, least in (("--blocks", self.n_blocks, 2),
+                                     ("--particles", self.n_particles, 1),
+                                     ("--iterations", self.n_iterations, 1),
+                                     ("--seed", self.random_state, 0)):
+            if value < least:
+                raise InputError(option, f"must be at least {least}, got {value}")
+
     def estimator(self) -> MirrorAveragedClassifier:
         return MirrorAveragedClassifier(PSOSVC(n_particles=self.n_particles,
                                                n_iterations=self.n_iterations,
@@ -339,9 +441,14 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
           options: TrainingOptions = TrainingOptions(), command: str = "",
           progress: bool = True) -> dict[str, Any]:
     """Cross-validate, fit on all of `data`, write the model and its card; returns the card."""
-    dataset, skeletons, skipped = load_skeletons(discover(data), Path(cache_dir), progress)
+    found = discover(data)
+    _check_class_sizes(found, options.n_blocks)
+    dataset, skeletons, skipped = load_skeletons(found, Path(cache_dir), progress)
+    for path, problem in skipped.items():
+        warn(path, f"skipped: {problem}")
     if len(set(dataset.labels)) < 2:
         raise InputError(data, "fewer than 2 classes left with a readable clip")
+    _check_class_sizes(dataset, options.n_blocks)
     X = pair_matrix(skeletons, options.feature_config, progress)
     groups = block_groups(dataset.labels, dataset.clip_numbers, options.n_blocks)
     cv = grouped_cv(options.estimator(), X, dataset.labels, groups, progress)
@@ -355,6 +462,15 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     model.save(Path(model_path))
     write_model_card(Path(model_path), card, cv.confusion())
     return card
+
+
+def _check_class_sizes(dataset: StrokeDataset, n_blocks: int) -> None:
+    """InputError if a class has fewer clips than cross-validation folds."""
+    small = {label: n for label, n in dataset.counts().items() if n < n_blocks}
+    if small:
+        listed = ", ".join(f"{label} ({n})" for label, n in small.items())
+        raise InputError(dataset.root, f"fewer clips than the {n_blocks} CV folds in class(es) "
+                                       f"{listed}: add clips or lower --blocks")
 
 
 def model_card(dataset: StrokeDataset, options: TrainingOptions, cv: CVResult,
@@ -400,8 +516,6 @@ def library_versions(names: Sequence[str] = CARD_LIBRARIES) -> dict[str, str]:
 
 def write_model_card(model_path: Path, card: dict[str, Any], confusion: pd.DataFrame) -> None:
     """`<model>.card.json`, `<model>.card.md` and `<model>.confusion.png` next to the model."""
-    import json
-
     stem = model_path.with_suffix("")
     png = stem.with_name(f"{stem.name}.confusion.png")
     write_atomic(png, confusion_png(confusion, f"{card['data']['folder']}: grouped CV"))

@@ -6,9 +6,7 @@ a value a model rejects) raises `InputError(path, problem)`.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +19,15 @@ from tennis_coach.control.observer import DisturbanceObserver
 from tennis_coach.control.simulate import SimulationSettings, TrackingModel
 from tennis_coach.control.smc import SlidingModeController
 from tennis_coach.control.trajectory import Sinusoid
+from tennis_coach.config import load_toml
 from tennis_coach.errors import InputError
 
 
 # Figures 8-10: the Admittance field each one sweeps, and the study's list of values for it.
+# Largest runs accepted (memory and time): 1e7 RK4 steps (10 000 s at the 1 ms default step),
+# 2e6 recorded samples per trajectory.
+MAX_STEPS = 10_000_000
+MAX_RECORDED_SAMPLES = 2_000_000
 SWEEPS = {"stiffness_nm_per_rad": "stiffness_values", "damping_nms_per_rad": "damping_values",
           "inertia_kgm2": "inertia_values"}
 
@@ -76,63 +79,22 @@ class SimulationConfig:
 
 def load_config(path: Path | None = None) -> SimulationConfig:
     """The defaults, overridden by the TOML file at `path` when given."""
-    values = _read_defaults()
-    if path is not None:
-        _merge(values, _read_user_file(Path(path)), Path(path))
+    values = load_toml(path, "defaults.toml", "tennis_coach.control")
     try:
         return _build(values)
     except (ValueError, TypeError) as error:
         raise InputError(path, f"bad parameter value: {error}") from error
 
 
-def _read_defaults() -> dict[str, dict[str, Any]]:
-    text = resources.files("tennis_coach.control").joinpath("defaults.toml").read_text("utf-8")
-    return tomllib.loads(text)
-
-
-def _read_user_file(path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "config file not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(path, f"cannot read config file: {error}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise InputError(path, f"not valid TOML: {error}") from None
-
-
-def _merge(values: dict[str, dict[str, Any]], user: dict[str, Any], path: Path) -> None:
-    """Override `values` in place with `user`, checking names, types and list lengths."""
-    for section, table in user.items():
-        if section not in values or not isinstance(table, dict):
-            raise InputError(path, f"unknown section [{section}] (known: {', '.join(values)})")
-        for key, value in table.items():
-            if key not in values[section]:
-                raise InputError(path, f"unknown key {key!r} in [{section}]")
-            default = values[section][key]
-            if not _same_kind(value, default):
-                raise InputError(path, f"[{section}] {key} must be {_describe(default)}, "
-                                       f"not {value!r}")
-            values[section][key] = value
-
-
-def _same_kind(value: Any, default: Any) -> bool:
-    if isinstance(default, bool) or isinstance(value, bool):
-        return type(value) is type(default)
-    if isinstance(default, float):
-        return isinstance(value, (int, float))
-    if isinstance(default, list):  # per-joint pairs keep two values; sweeps need at least one
-        length_ok = len(value) == 2 if len(default) == 2 else len(value) >= 1
-        return (isinstance(value, list) and length_ok
-                and all(_same_kind(v, default[0]) for v in value))
-    return type(value) is type(default)
-
-
-def _describe(default: Any) -> str:
-    if isinstance(default, list):
-        return "a list of 2 numbers" if len(default) == 2 else "a non-empty list of numbers"
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[
-        type(default)]
+def _check_size(duration_s: float, step_s: float, record_every: int, section: str) -> None:
+    """Refuse runs beyond `MAX_STEPS` RK4 steps or `MAX_RECORDED_SAMPLES` recorded samples."""
+    if step_s <= 0 or record_every < 1:
+        return  # SimulationSettings names these problems
+    n_steps = duration_s / step_s
+    if n_steps > MAX_STEPS or n_steps / record_every > MAX_RECORDED_SAMPLES:
+        raise ValueError(f"[{section}] duration_s / step_s = {n_steps:.3g} steps is beyond the "
+                         f"limit of {MAX_STEPS:.0e} steps and {MAX_RECORDED_SAMPLES:.0e} recorded "
+                         f"samples (raise record_every or step_s, or shorten duration_s)")
 
 
 def _build(values: dict[str, dict[str, Any]]) -> SimulationConfig:
@@ -152,6 +114,11 @@ def _build(values: dict[str, dict[str, Any]]) -> SimulationConfig:
         coupling=HumanCoupling(**_tuples(values["coupling"])))
     simulation = dict(values["simulation"])
     settle_s = simulation.pop("settle_s")
+    _check_size(simulation["duration_s"], simulation["step_s"], simulation["record_every"],
+                "simulation")
+    study = values["admittance_study"]
+    _check_size(study["duration_s"], simulation["step_s"], simulation["record_every"],
+                "admittance_study")
     if not 0.0 <= settle_s < simulation["duration_s"]:
         raise ValueError("[simulation] settle_s must be in [0, duration_s)")
     reference = values["reference"]
