@@ -5,19 +5,25 @@ rate (`slow_motion`: the clip plays that many times slower, so times in the resu
 seconds; frame numbers are the clip's); the hitting side is
 decided once for the whole clip (`handedness`, or detected); strokes are found by
 `segment.strokes_in` and each one is classified by the stroke model (default: the shipped
-strokes7 model) from the features of its window around contact.
+strokes7 model) from the features of its window around contact. Each stroke is then corrected
+and scored against the expert reference of its class (`tennis_coach.correction`): score, joint
+and phase scores, ranked advice, the tracking model's mode and the reference used.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tennis_coach.classify.training import StrokeModel, load_model
+from tennis_coach.correction.chains import StrokeAngles
+from tennis_coach.correction.correct import StrokeCorrection, correct_stroke, correction_dict
+from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
+from tennis_coach.correction.target import CorrectionConfig
 from tennis_coach.errors import InputError
 from tennis_coach.features import mirror_pair
 from tennis_coach.kinematics import clean, to_right_handed
@@ -44,6 +50,12 @@ class StrokeResult:
     probabilities: dict[str, float]
     peak_wrist_speed: float
     phases: list[dict[str, Any]]
+    correction: StrokeCorrection | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "correction"}
+        out["correction"] = None if self.correction is None else correction_dict(self.correction)
+        return out
 
 
 @dataclass(frozen=True)
@@ -57,9 +69,16 @@ class AnalysisResult:
     handedness: str
     model: str
     strokes: list[StrokeResult] = field(default_factory=list)
+    reference: str = ""
+    mode: str = ""
+    # the cleaned skeleton in the clip's own orientation (not mirrored), for drawing; not saved
+    skeleton: SkeletonSequence | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ("strokes", "skeleton")}
+        out["strokes"] = [s.to_dict() for s in self.strokes]
+        return out
 
     def summary(self) -> str:
         """A few terminal lines: one per stroke, then the file."""
@@ -71,17 +90,23 @@ class AnalysisResult:
             lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
                          f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}   ("
                          + ", ".join(f"{name} {p:.0%}" for name, p in top) + ")")
+            lines += _correction_lines(s.correction, s.label)
         return "\n".join(lines)
 
 
 def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             handedness: str = "auto", slow_motion: float | None = None, pose_options: Any = None,
-            segment_config: SegmentConfig = SegmentConfig(), progress: bool = False
-            ) -> AnalysisResult:
-    """Find and classify every stroke of a video or keypoint file.
+            segment_config: SegmentConfig = SegmentConfig(), progress: bool = False,
+            reference: ReferenceLibrary | str | Path | None = None,
+            correction: CorrectionConfig | None = CorrectionConfig(),
+            stroke_class: str | None = None) -> AnalysisResult:
+    """Find, classify and score every stroke of a video or keypoint file.
 
     `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
-    real time the clip plays; `pose_options` is a `pipeline.PoseOptions`.
+    real time the clip plays; `pose_options` is a `pipeline.PoseOptions`; `reference` is a
+    library or its file (default: the shipped one); `correction=None` skips the scores;
+    `stroke_class` scores every stroke against that class's reference (the coach knows which
+    stroke was filmed) instead of the classifier's label.
     """
     from tennis_coach.pipeline import PoseOptions, load_skeleton
 
@@ -93,23 +118,52 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
     if handedness not in ("auto", "right", "left"):
         raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
+    library, reference_name = _library(reference) if correction else (None, "")
+    if library is not None and stroke_class is not None and library.get(stroke_class) is None:
+        raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
+                               f"(it has {', '.join(library.classes)})")
     skeleton, _ = load_skeleton(path, options, progress)
     cleaned, _ = clean(skeleton, stroke_model.feature_config.kinematics)
     prepared, side = to_right_handed(cleaned, handedness)
     strokes = strokes_in(prepared, segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
+    if library is not None:
+        angles = StrokeAngles.from_skeleton(prepared, side)
+        results = [replace(result, correction=correct_stroke(
+            prepared, stroke, stroke_class or result.label, side, library, correction,
+            reference_name, angles))
+            for result, stroke in zip(results, strokes)]
     return AnalysisResult(str(path), skeleton.fps, skeleton.n_frames, options.slow_motion, side,
-                          str(stroke_model.info.get("name", "stroke model")), results)
+                          str(stroke_model.info.get("name", "stroke model")), results,
+                          reference_name, correction.mode if correction else "", cleaned)
 
 
 def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness: str,
-                        pose_options: Any, progress: bool) -> AnalysisResult:
-    """`tennis-coach analyze`: print the strokes and write `<clip>.analysis.json`."""
-    result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress)
-    path = outdir / f"{Path(clip).stem}.analysis.json"
+                        pose_options: Any, progress: bool, reference: Path | None = None,
+                        correction: CorrectionConfig | None = CorrectionConfig(),
+                        report: bool = False, video: bool = False,
+                        stroke_class: str | None = None) -> AnalysisResult:
+    """`tennis-coach analyze`: print the strokes, write `<clip>.analysis.json` (and the report
+    page and annotated video when asked)."""
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES
+
+    if video and Path(clip).suffix.lower() in KEYPOINT_SUFFIXES:
+        raise InputError(clip, "--video needs a video input, not a keypoint file")
+    result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
+                     reference=reference, correction=correction, stroke_class=stroke_class)
+    stem = Path(clip).stem
+    path = outdir / f"{stem}.analysis.json"
     write_atomic(path, json.dumps(result.to_dict(), indent=2))
     print(result.summary())
     print(f"wrote {path}")
+    if report:
+        from tennis_coach.report.html_report import write_report
+
+        print(f"wrote {write_report(result, outdir / f'{stem}.report.html')}")
+    if video:
+        from tennis_coach.report.annotated_video import write_correction_video
+
+        print(f"wrote {write_correction_video(clip, result, outdir / f'{stem}.annotated.mp4', progress)}")
     return result
 
 
@@ -134,3 +188,29 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
+
+
+def _library(reference: ReferenceLibrary | str | Path | None) -> tuple[ReferenceLibrary, str]:
+    """The library and the name the results give it."""
+    if isinstance(reference, ReferenceLibrary):
+        return reference, str(reference.card.get("name", "custom library"))
+    path = default_library_path() if reference is None else Path(reference)
+    name = "shipped strokes7 experts" if reference is None else str(path)
+    return load_library(path), name
+
+
+def _correction_lines(correction: StrokeCorrection | None, label: str) -> list[str]:
+    """Score and advice lines of one stroke for the terminal."""
+    if correction is None:
+        return []
+    if not correction.scored:
+        return [f"     not scored: {correction.reason}"]
+    a = correction.assessment
+    against = "" if correction.label == label else f", as {correction.label}"
+    lines = [f"     score {a.score:.0f}/100 ({correction.mode} mode{against}); joints: "
+             + ", ".join(f"{joint} {score:.0f}" for joint, score in a.joint_scores.items())]
+    lines += [f"     {item.priority}. {item.message}" for item in a.advice]
+    if not a.advice:
+        lines.append("     no correction needed: every joint is within the expert range")
+    lines += [f"     left out: {joint}: {why}" for joint, why in a.not_scored.items()]
+    return lines

@@ -106,12 +106,39 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
+    analyze.add_argument("--reference", type=Path, default=None,
+                         help="expert reference library (default: the shipped strokes7 experts)")
+    analyze.add_argument("--mode", choices=["passive", "active"], default=None,
+                         help="tracking-model mode of the target: passive = the expert reference "
+                              "(stiff), active = yields towards the student (default passive)")
+    analyze.add_argument("--body-mass-kg", type=float, default=None,
+                         help="the student's body mass for the tracking model (default 70)")
+    analyze.add_argument("--stroke", default=None, metavar="CLASS",
+                         help="score against this class's reference (e.g. forehand) instead of "
+                              "the classifier's label")
+    analyze.add_argument("--no-correction", action="store_true",
+                         help="only find and name the strokes: no scores or advice")
+    analyze.add_argument("--report", action="store_true",
+                         help="also write <clip>.report.html (self-contained, opens offline)")
+    analyze.add_argument("--video", action="store_true",
+                         help="also write <clip>.annotated.mp4 with the target posture drawn")
+
+    reference = sub.add_parser("reference", help="expert reference libraries")
+    reference_sub = reference.add_subparsers(dest="reference_command", required=True)
+    build = reference_sub.add_parser(
+        "build", help="build a reference library from class subfolders of expert clips")
+    build.add_argument("data", type=Path,
+                       help="folder of class-named subfolders of expert clips or keypoint files")
+    build.add_argument("-o", "--output", type=Path, required=True,
+                       help="library file to write (.json); its card goes beside it (.card.md)")
+    build.add_argument("--cache-dir", type=Path, default=Path(".cache"),
+                       help="where pose results of videos are cached (default .cache)")
     _add_common_options(parser)
     return parser
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
-    from tennis_coach.pipeline import run_demo
+    from tennis_coach.demo import run_demo
 
     run_demo(args.outdir, progress=not args.quiet)
 
@@ -160,16 +187,27 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
 def _cmd_analyze(args: argparse.Namespace) -> None:
     from tennis_coach.analysis import run_analyze_command
+    from tennis_coach.correction.target import load_correction_config
     from tennis_coach.pipeline import PoseOptions
 
     options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
                                       slow_motion=args.slow_motion, handedness=args.handedness)
+    correction = None if args.no_correction else load_correction_config(
+        args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
-                        progress=not args.quiet)
+                        progress=not args.quiet, reference=args.reference, correction=correction,
+                        report=args.report, video=args.video, stroke_class=args.stroke)
+
+
+def _cmd_reference(args: argparse.Namespace) -> None:
+    from tennis_coach.correction.build import run_build_command
+
+    command = f"tennis-coach reference build {args.data} -o {args.output}"
+    run_build_command(args.data, args.output, args.cache_dir, command, progress=not args.quiet)
 
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
-            "train": _cmd_train, "analyze": _cmd_analyze}
+            "train": _cmd_train, "analyze": _cmd_analyze, "reference": _cmd_reference}
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

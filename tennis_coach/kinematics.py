@@ -21,13 +21,15 @@ the limb is straight, as in Sports2D:
   in line with the trunk, larger = more hip flexion (or extension: 2D angles carry no sign here).
 - `<side>_ankle_deg`: angle between the shank (knee -> ankle) and the foot (heel -> toe) minus
   90; 0 = foot perpendicular to the shank.
-Segment angles are signed, counter-clockwise from the image's horizontal, and unwrapped over time
-so they never jump by 360 deg:
-- `trunk_inclination_deg`: pelvis -> neck from the vertical; positive = leaning to image right.
+Segment angles are signed, counter-clockwise from the image's vertical or horizontal:
+- `trunk_inclination_deg`: pelvis -> neck from the vertical; positive = leaning to image right;
+  unwrapped over time so it never jumps by 360 deg.
 - `shoulder_line_deg`, `hip_line_deg`: inclination of the shoulder (hip) line from the
-  horizontal. A line has no direction, so these are taken modulo 180 deg and unwrapped with a
-  180 deg period: a pose model swapping left and right (common when a player turns his back)
-  does not make them jump.
+  horizontal, positive = rising to image right, in (-90, 90). A line has no direction, so the
+  value does not depend on which shoulder is which (a pose model swapping left and right does not
+  change it), nor on the clip's history: the same stance reads the same in every clip. Where the
+  line is shorter than `MIN_LINE_TORSO` torso lengths (the player side-on to the camera) its
+  inclination is not measurable and is NaN.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
 SIDES = ("right", "left")
 HAMPEL_PASSES = 3
 LEFT_HANDED_SPEED_RATIO = 1.25
+MIN_LINE_TORSO = 0.15  # shoulder or hip lines shorter than this (torso lengths) have no angle
 
 
 @dataclass(frozen=True)
@@ -206,14 +209,20 @@ def _between_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.degrees(np.abs(np.arctan2(cross, dot)))
 
 
-def _line_inclination_deg(v: np.ndarray) -> np.ndarray:
-    """Counter-clockwise inclination of the lines along a vector series, unwrapped mod 180."""
-    angle = np.arctan2(v[:, 1], v[:, 0])
-    valid = np.isfinite(angle)
-    if valid.any():
-        angle[valid] = np.unwrap(angle[valid], period=np.pi)
-        angle[valid] -= np.pi * np.round(np.median(angle[valid]) / np.pi)  # centre near 0
-    return np.degrees(angle)
+def _line_inclination_deg(v: np.ndarray, torso: np.ndarray) -> np.ndarray:
+    """Inclination of the lines along a vector series, in (-90, 90) deg; NaN where too short."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        angle = np.degrees(np.arctan(v[:, 1] / v[:, 0]))
+    too_short = ~(np.linalg.norm(v, axis=1) >= MIN_LINE_TORSO * torso)
+    return np.where(too_short, np.nan, angle)
+
+
+def _unwrapped_deg(angle_rad: np.ndarray) -> np.ndarray:
+    """Degrees, unwrapped over the valid samples so they never jump by 360."""
+    out = angle_rad.copy()
+    valid = np.isfinite(out)
+    out[valid] = np.unwrap(out[valid])
+    return np.degrees(out)
 
 
 def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
@@ -231,9 +240,11 @@ def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
         columns[f"{side}_hip_deg"] = _between_deg(seg("hip", "knee"), trunk_down)
         columns[f"{side}_ankle_deg"] = _between_deg(seg("knee", "ankle"), seg("heel", "foot_index")) - 90
     trunk_up = -trunk_down
-    columns["trunk_inclination_deg"] = np.degrees(np.arctan2(trunk_up[:, 0], trunk_up[:, 1]))
-    columns["shoulder_line_deg"] = _line_inclination_deg(_vec(xy, "left_shoulder", "right_shoulder"))
-    columns["hip_line_deg"] = _line_inclination_deg(_vec(xy, "left_hip", "right_hip"))
+    columns["trunk_inclination_deg"] = _unwrapped_deg(np.arctan2(trunk_up[:, 0], trunk_up[:, 1]))
+    torso = np.linalg.norm(trunk_down, axis=1)
+    columns["shoulder_line_deg"] = _line_inclination_deg(
+        _vec(xy, "left_shoulder", "right_shoulder"), torso)
+    columns["hip_line_deg"] = _line_inclination_deg(_vec(xy, "left_hip", "right_hip"), torso)
     return pd.DataFrame(columns)
 
 

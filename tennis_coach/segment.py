@@ -103,6 +103,14 @@ def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig
     return strokes
 
 
+def stroke_at(prepared: SkeletonSequence, contact: int,
+              config: SegmentConfig = SegmentConfig()) -> Stroke:
+    """The stroke around a known contact frame position (e.g. in a one-stroke clip)."""
+    speed = smoothed_speed(prepared, config)
+    wrist = body_frame(prepared)[:, JOINT_INDEX["right_wrist"]]
+    return _stroke(speed, wrist, contact, 0, len(speed) - 1, prepared.fps, config)
+
+
 def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
                    ) -> np.ndarray:
     """(T,) hitting wrist speed in torso lengths per second, gaps filled, smoothed.

@@ -65,16 +65,32 @@ def test_trunk_inclination_sign():
     assert angles["trunk_inclination_deg"] == pytest.approx(np.degrees(np.arctan2(80, 80)))
 
 
-def test_segment_angles_never_jump_by_360():
+def test_line_angles_mean_the_same_stance_in_every_clip():
     n = 90
     joints = standing(n)
-    turn = np.linspace(0, 3 * np.pi, n)  # shoulders spin one and a half turns
+    tilt = np.radians(np.linspace(-30, 30, n))
     centre = np.array([100.0, 50.0])
-    joints["left_shoulder"] = centre + 20 * np.column_stack([np.cos(turn), np.sin(turn)])
-    joints["right_shoulder"] = centre - 20 * np.column_stack([np.cos(turn), np.sin(turn)])
+    offset = 20 * np.column_stack([np.cos(tilt), -np.sin(tilt)])  # right shoulder rises
+    joints["left_shoulder"], joints["right_shoulder"] = centre - offset, centre + offset
     line = kinematics.joint_angles(to_sequence(joints))["shoulder_line_deg"].to_numpy()
-    assert np.abs(np.diff(line)).max() < 7  # 540 deg over 89 steps, no 180 or 360 jump
-    assert np.ptp(line) == pytest.approx(540, abs=1)
+    np.testing.assert_allclose(line, np.degrees(tilt), atol=1e-9)
+    # left and right swapped in half the frames, and the clip starting elsewhere: same values
+    swapped = dict(joints)
+    swapped["left_shoulder"] = np.where(np.arange(n)[:, None] % 2, joints["right_shoulder"],
+                                        joints["left_shoulder"])
+    swapped["right_shoulder"] = np.where(np.arange(n)[:, None] % 2, joints["left_shoulder"],
+                                         joints["right_shoulder"])
+    again = kinematics.joint_angles(to_sequence(swapped))["shoulder_line_deg"].to_numpy()
+    np.testing.assert_allclose(again, line, atol=1e-9)
+
+
+def test_line_angle_is_missing_when_the_player_is_side_on():
+    joints = standing()
+    joints["left_shoulder"] = np.array([[99.0, 50.0]])
+    joints["right_shoulder"] = np.array([[101.0, 49.0]])  # 2 px apart: shoulders overlap
+    angles = kinematics.joint_angles(to_sequence(joints)).iloc[0]
+    assert np.isnan(angles["shoulder_line_deg"])
+    assert np.isfinite(angles["hip_line_deg"])
 
 
 def test_gap_filling_and_long_gap_report():

@@ -1,0 +1,1 @@
+"""The shipped expert reference library (data package `tennis_coach.references`)."""

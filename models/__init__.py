@@ -1,0 +1,1 @@
+"""The shipped stroke model and its card (data package `tennis_coach.models`)."""

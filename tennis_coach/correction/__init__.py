@@ -1,0 +1,1 @@
+"""Correction: expert references, tracking-model targets, deviations, scores and advice."""

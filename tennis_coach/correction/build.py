@@ -1,0 +1,108 @@
+"""`tennis-coach reference build`: an expert reference library from a folder of class subfolders.
+
+Every clip (video or keypoint file; videos go through the pose cache of `train`) is cleaned,
+made right-handed (handedness detected), and its stroke found: the most prominent one
+`segment.strokes_in` finds, or, when the segmenter finds none (a slow volley), the stroke around
+the hitting wrist's peak speed (`features.contact_frame`). Its `StrokeWindow` joins its class.
+"""
+
+from __future__ import annotations
+
+import datetime
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from tennis_coach.correction.chains import StrokeAngles
+from tennis_coach.correction.reference import (MIN_EXPERTS, ReferenceLibrary, StrokeWindow,
+                                               build_library)
+from tennis_coach.errors import InputError
+from tennis_coach.files import write_atomic
+from tennis_coach.features import contact_frame
+from tennis_coach.kinematics import KinematicsConfig, clean, to_right_handed
+from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.segment import SegmentConfig, stroke_at, strokes_in
+
+CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
+
+
+def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str = "auto",
+                  kinematics: KinematicsConfig = KinematicsConfig(),
+                  segment: SegmentConfig = SegmentConfig()) -> StrokeWindow:
+    """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps)."""
+    cleaned, _ = clean(skeleton, kinematics)
+    prepared, side = to_right_handed(cleaned, handedness)
+    strokes = strokes_in(prepared, segment)
+    stroke = (max(strokes, key=lambda s: s.peak_speed) if strokes
+              else stroke_at(prepared, contact_frame(prepared), segment))
+    angles = StrokeAngles.from_skeleton(prepared, side)
+    return StrokeWindow.around(angles, stroke, prepared.fps, source)
+
+
+def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", command: str = "",
+                      progress: bool = True) -> ReferenceLibrary:
+    """Build a library from class subfolders of expert clips; bad clips are skipped and listed."""
+    from tennis_coach.classify.training import discover, library_versions, load_skeletons
+
+    dataset = discover(data)
+    kept, skeletons, skipped = load_skeletons(dataset, Path(cache_dir), progress)
+    windows: dict[str, list[StrokeWindow]] = {}
+    for path, label, skeleton in tqdm(list(zip(kept.paths, kept.labels, skeletons)),
+                                      desc="references", disable=not progress):
+        windows.setdefault(label, []).append(expert_window(skeleton, _relative(path, data)))
+    too_few = sorted(label for label, items in windows.items() if len(items) < MIN_EXPERTS)
+    if len(too_few) == len(windows):
+        raise InputError(data, f"every class has fewer than {MIN_EXPERTS} usable clips")
+    card: dict[str, Any] = {
+        "source_folder": str(Path(data).resolve()), "command": command,
+        "created": datetime.date.today().isoformat(),
+        "clips_used": {label: [w.source for w in items] for label, items in sorted(windows.items())},
+        "clips_skipped": skipped, "classes_with_too_few_clips": too_few,
+        "versions": library_versions(CARD_LIBRARIES),
+    }
+    return build_library(windows, card)
+
+
+def _relative(path: Path, root: str | Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(Path(root).resolve()))
+    except ValueError:
+        return str(path)
+
+
+def run_build_command(data: Path, output: Path, cache_dir: Path, command: str,
+                      progress: bool = True) -> ReferenceLibrary:
+    """`tennis-coach reference build`: the library JSON and its card (markdown) beside it."""
+    library = build_from_folder(data, cache_dir, command, progress)
+    library.save(output)
+    card_path = output.with_suffix(".card.md")
+    write_atomic(card_path, card_markdown(library))
+    for path, problem in library.card["clips_skipped"].items():
+        print(f"  skipped {path}: {problem}")
+    print(f"{sum(len(r.sources) for r in library.references.values())} expert strokes in "
+          f"{len(library.references)} classes: {', '.join(library.classes)}")
+    print(f"wrote {output} and {card_path}")
+    return library
+
+
+def card_markdown(library: ReferenceLibrary) -> str:
+    """The library's card as markdown: source, command, versions, clips used and skipped."""
+    card = library.card
+    lines = ["# Expert reference library", "",
+             f"- source folder: `{card.get('source_folder', '')}`",
+             f"- command: `{card.get('command', '')}`", f"- created: {card.get('created', '')}",
+             "- versions: " + ", ".join(f"{k} {v}" for k, v in card.get("versions", {}).items()),
+             "", "| class | expert strokes | phase starts (s from contact) |", "|---|---|---|"]
+    for label in library.classes:
+        ref = library.references[label]
+        starts = ", ".join(f"{k} {v:+.2f}" for k, v in ref.phase_starts_s.items())
+        lines.append(f"| {label} | {len(ref.sources)} | {starts} |")
+    skipped = card.get("clips_skipped", {})
+    lines += ["", f"## Clips skipped ({len(skipped)})", ""]
+    lines += [f"- `{path}`: {problem}" for path, problem in skipped.items()] or ["none"]
+    too_few = card.get("classes_with_too_few_clips", [])
+    if too_few:
+        lines += ["", f"Classes left out (fewer than {MIN_EXPERTS} usable clips): "
+                  + ", ".join(too_few)]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,102 @@
+"""Deviations of a student's stroke from its target, per channel and phase, and its timing.
+
+The student's `StrokeWindow` is aligned to the class reference (contact on contact, DTW inside
+each half: `reference.align`), which gives the reference median and spread on the student's
+own time axis and the reference's phases in the student's time. Deviation = theta_h - theta_e
+(student minus reachable target) in degrees of the control convention, normalised by the expert
+spread at that instant (z). Channels whose measurement is unreliable in this stroke (known in
+under `MIN_VALID_FRACTION` of the window, or jumping more than `MAX_STEP_DEG` between samples)
+are dropped with the reason. Timing: each phase's duration in the student's time over the
+reference's (from the DTW path).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tennis_coach.correction.chains import CHANNELS
+from tennis_coach.correction.reference import (ClassReference, StrokeWindow, align, inverse,
+                                               phase_spans, warp)
+
+MIN_VALID_FRACTION = 0.6
+MAX_STEP_DEG = 40.0
+TIMED_PHASES = ("backswing", "forward_swing", "follow_through")
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The reference on the student's grid and the phases in the student's time."""
+
+    mapping: np.ndarray  # (N,) student sample matched to each reference sample
+    reference_deg: np.ndarray  # (N, C) reference median at each student sample
+    spread_deg: np.ndarray  # (N, C)
+    phases: dict[str, tuple[int, int]]  # [start, stop) student samples
+    duration_ratio: dict[str, float]  # student phase duration / reference's
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """theta_h - theta_e on the grid, with the student's, target's and reference's angles."""
+
+    student_deg: np.ndarray  # (N, C)
+    target_deg: np.ndarray
+    reference_deg: np.ndarray
+    spread_deg: np.ndarray
+    deviation_deg: np.ndarray  # NaN where unknown or unreliable
+    phases: dict[str, tuple[int, int]]
+    duration_ratio: dict[str, float]
+    unreliable: dict[str, str]  # channel -> reason it is left out
+
+    @property
+    def z(self) -> np.ndarray:
+        """(N, C) deviation in expert spreads."""
+        return self.deviation_deg / self.spread_deg
+
+
+def align_student(window: StrokeWindow, reference: ClassReference) -> Alignment:
+    """Warp the reference onto the student's stroke (see the module docstring)."""
+    scale = np.array([np.nanmedian(col) if np.isfinite(col).any() else 10.0
+                      for col in reference.spread_deg.T])
+    mapping = align(reference.median_deg, window.angle_deg, scale)
+    back = inverse(mapping)
+    spans = reference.phase_index()
+    phases, ratio = {}, {}
+    for name, (start, stop) in spans.items():
+        s0 = int(round(np.interp(start, np.arange(len(mapping)), mapping)))
+        s1 = int(round(np.interp(stop - 1, np.arange(len(mapping)), mapping))) + 1
+        phases[name] = (s0, max(s1, s0 + 1))
+        if name in TIMED_PHASES and stop - start >= 3:
+            ratio[name] = round(float((mapping[stop - 1] - mapping[start]) / (stop - 1 - start)), 3)
+    return Alignment(mapping, warp(reference.median_deg, back), warp(reference.spread_deg, back),
+                     phases, ratio)
+
+
+def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray) -> Deviation:
+    """Student minus target, reliable channels only."""
+    student = window.angle_deg
+    unreliable = unreliable_channels(student)
+    dev = student - target_deg
+    dev[~np.isfinite(alignment.reference_deg)] = np.nan
+    for channel in unreliable:
+        dev[:, CHANNELS.index(channel)] = np.nan
+    return Deviation(student, target_deg, alignment.reference_deg, alignment.spread_deg, dev,
+                     alignment.phases, alignment.duration_ratio, unreliable)
+
+
+def unreliable_channels(student_deg: np.ndarray) -> dict[str, str]:
+    """Channels whose measurement in this stroke is too sparse or too jumpy to advise on."""
+    reasons = {}
+    for c, channel in enumerate(CHANNELS):
+        values = student_deg[:, c]
+        known = np.isfinite(values)
+        if known.mean() < MIN_VALID_FRACTION:
+            reasons[channel] = (f"measured in only {known.mean():.0%} of the stroke "
+                                f"(joint hidden or pose unsure)")
+            continue
+        steps = np.abs(np.diff(values))
+        if np.nanmax(steps, initial=0.0) > MAX_STEP_DEG:
+            reasons[channel] = (f"unsteady measurement (jumps of {np.nanmax(steps):.0f} deg "
+                                f"between frames)")
+    return reasons

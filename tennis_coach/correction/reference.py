@@ -1,0 +1,337 @@
+"""Expert reference library: per stroke class, the median joint-angle trajectories of experts.
+
+Each expert stroke becomes a `StrokeWindow`: the `StrokeAngles` channels resampled on a fixed
+grid of real time around its contact (`GRID_S`: `BEFORE_S` before to `AFTER_S` after, at
+`RATE_HZ`), so strokes are first aligned on contact. The class template is then refined by
+dynamic time warping (dtaidistance, `align`): every stroke is warped onto the template, the
+before-contact and after-contact halves separately so that contact stays on contact, and the
+template becomes the per-sample median of the warped strokes (twice). The library keeps, per
+class, channel and normalised time (-1 = `BEFORE_S` before contact, 0 = contact, 1 = `AFTER_S`
+after): the median, a robust spread (1.4826 x the median absolute deviation, at least
+`SPREAD_FLOOR_DEG`, lightly smoothed over time), the number of experts behind each sample, and the
+median phase boundaries. It is saved as JSON (a data format: loading runs no code).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from tennis_coach.correction.chains import CHANNELS, StrokeAngles
+from tennis_coach.errors import InputError
+from tennis_coach.files import write_atomic
+from tennis_coach.segment import PHASES, Stroke
+
+LIBRARY_FORMAT = "tennis_coach.references/1"
+RATE_HZ = 30.0
+BEFORE_S = 1.0
+AFTER_S = 0.6
+GRID_S = np.arange(-round(BEFORE_S * RATE_HZ), round(AFTER_S * RATE_HZ) + 1) / RATE_HZ
+CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
+SPREAD_FLOOR_DEG = 5.0
+MIN_EXPERTS = 3  # a sample with fewer experts behind it has no reference
+DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
+REFINE_PASSES = 2
+CONTACT_HALF_WIDTH = 1  # samples either side of contact that make the `contact` phase
+
+
+@dataclass(frozen=True)
+class StrokeWindow:
+    """One stroke's channels on `GRID_S` (NaN where unknown) and its phase starts (s from contact)."""
+
+    angle_deg: np.ndarray  # (N, C)
+    phase_starts_s: dict[str, float]
+    handedness: str
+    source: str = ""
+
+    @classmethod
+    def around(cls, angles: StrokeAngles, stroke: Stroke, fps: float, source: str = ""
+               ) -> "StrokeWindow":
+        """Resample a stroke's angles on the grid around its contact (frame positions in angles)."""
+        contact_s = stroke.contact / fps
+        positions = (contact_s + GRID_S) * fps
+        frames = np.arange(len(angles.time_s))
+        columns = []
+        for c in range(len(angles.channels)):
+            values = np.where(angles.valid[:, c], angles.angle_deg[:, c], np.nan)
+            columns.append(_interp_valid(positions, frames, values))
+        starts = {phase.name: round((phase.start - stroke.contact) / fps, 4)
+                  for phase in stroke.phases}
+        return cls(np.column_stack(columns), starts, angles.handedness, source)
+
+
+@dataclass(frozen=True)
+class ClassReference:
+    """The expert template of one stroke class on the grid (see the module docstring)."""
+
+    label: str
+    median_deg: np.ndarray  # (N, C)
+    spread_deg: np.ndarray  # (N, C)
+    n_experts: np.ndarray  # (N, C) experts behind each sample
+    phase_starts_s: dict[str, float]  # s from contact on the template's time axis
+    sources: tuple[str, ...] = ()
+    channels: tuple[str, ...] = CHANNELS
+
+    @property
+    def time_norm(self) -> np.ndarray:
+        """(N,) normalised time: -1 at the window's start, 0 at contact, 1 at its end."""
+        return np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)
+
+    def phase_index(self) -> dict[str, tuple[int, int]]:
+        """[start, stop) grid samples of each phase of the template."""
+        return phase_spans(self.phase_starts_s)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {"label": self.label, "channels": list(self.channels),
+                "median_deg": _rounded(self.median_deg), "spread_deg": _rounded(self.spread_deg),
+                "n_experts": self.n_experts.astype(int).tolist(),
+                "phase_starts_s": self.phase_starts_s, "sources": list(self.sources)}
+
+    @classmethod
+    def from_json_dict(cls, data: dict[str, Any]) -> "ClassReference":
+        shape = (len(GRID_S), len(CHANNELS))
+        arrays = {}
+        for name in ("median_deg", "spread_deg", "n_experts"):
+            values = np.array([[np.nan if v is None else v for v in row] for row in data[name]],
+                              dtype=float)
+            if values.shape != shape:
+                raise ValueError(f"{name} of {data['label']!r} has shape {values.shape}, "
+                                 f"expected {shape}")
+            arrays[name] = values
+        if tuple(data["channels"]) != CHANNELS:
+            raise ValueError("channels differ from this version's")
+        if not (np.nan_to_num(arrays["spread_deg"], nan=1.0) > 0).all():
+            raise ValueError(f"spread of {data['label']!r} must be positive")
+        starts = {str(k): float(v) for k, v in data["phase_starts_s"].items()}
+        return cls(str(data["label"]), arrays["median_deg"], arrays["spread_deg"],
+                   arrays["n_experts"].astype(int), starts, tuple(data.get("sources", ())))
+
+
+@dataclass(frozen=True)
+class ReferenceLibrary:
+    """Class references and the card saying how they were made."""
+
+    references: dict[str, ClassReference]
+    card: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def classes(self) -> list[str]:
+        return sorted(self.references)
+
+    def get(self, label: str) -> ClassReference | None:
+        return self.references.get(label)
+
+    def save(self, path: str | Path) -> Path:
+        data = {"format": LIBRARY_FORMAT, "grid": {"rate_hz": RATE_HZ, "before_s": BEFORE_S,
+                                                    "after_s": AFTER_S},
+                "card": self.card,
+                "references": {k: r.to_json_dict() for k, r in sorted(self.references.items())}}
+        write_atomic(path, json.dumps(data, indent=1))
+        return Path(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ReferenceLibrary":
+        """Read a library file; InputError naming the file for any problem."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "reference library not found")
+        try:
+            data = json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise InputError(path, f"not a reference library (not valid JSON: {error})") from None
+        if not isinstance(data, dict) or data.get("format") != LIBRARY_FORMAT:
+            found = data.get("format") if isinstance(data, dict) else None
+            raise InputError(path, f"not a reference library of this version (format {found!r}, "
+                                   f"expected {LIBRARY_FORMAT!r}): rebuild it with "
+                                   f"`tennis-coach reference build`")
+        grid = data.get("grid", {})
+        if (grid.get("rate_hz"), grid.get("before_s"), grid.get("after_s")) != (
+                RATE_HZ, BEFORE_S, AFTER_S):
+            raise InputError(path, f"reference grid {grid} differs from this version's: rebuild it")
+        try:
+            references = {str(k): ClassReference.from_json_dict(v)
+                          for k, v in data["references"].items()}
+        except (KeyError, TypeError, ValueError, AttributeError) as error:
+            raise InputError(path, f"malformed reference library ({error})") from None
+        if not references:
+            raise InputError(path, "the reference library holds no stroke class")
+        return cls(references, dict(data.get("card") or {}))
+
+
+def default_library_path() -> Path:
+    """The shipped library (package data `tennis_coach.references`)."""
+    from importlib import resources
+
+    return Path(str(resources.files("tennis_coach.references").joinpath("strokes7.json")))
+
+
+def load_library(path: str | Path | None = None) -> ReferenceLibrary:
+    return ReferenceLibrary.load(default_library_path() if path is None else path)
+
+
+# ----- alignment ---------------------------------------------------------------------------------
+def phase_spans(starts_s: dict[str, float]) -> dict[str, tuple[int, int]]:
+    """[start, stop) grid samples of each phase from phase start times (s from contact).
+
+    The `contact` phase is the contact sample and `CONTACT_HALF_WIDTH` either side; phases
+    outside the grid, or squeezed to nothing, are left out.
+    """
+    n = len(GRID_S)
+    c, w = CONTACT_INDEX, CONTACT_HALF_WIDTH
+    index = {name: int(np.clip(round(CONTACT_INDEX + s * RATE_HZ), 0, n))
+             for name, s in starts_s.items()}
+    bounds = {"ready": (index.get("ready", 0), index.get("backswing", 0)),
+              "backswing": (index.get("backswing", 0), index.get("forward_swing", c - w)),
+              "forward_swing": (index.get("forward_swing", c - w), c - w),
+              "contact": (c - w, c + w + 1), "follow_through": (c + w + 1, n)}
+    spans = {}
+    for name in PHASES:
+        start, stop = bounds[name]
+        start, stop = max(0, start), min(n, stop)
+        if name == "backswing":
+            stop = min(stop, c - w)
+        if stop - start >= 1:
+            spans[name] = (start, stop)
+    return spans
+
+
+def align(template_deg: np.ndarray, series_deg: np.ndarray, scale_deg: np.ndarray,
+          band: int = DTW_BAND) -> np.ndarray:
+    """(N,) fractional series sample matched to each template sample, contact on contact.
+
+    Dynamic time warping (dtaidistance, Sakoe-Chiba band `band`) on the channels divided by
+    `scale_deg`, separately before and after contact; the path is averaged per template sample,
+    smoothed and kept non-decreasing. Unknown samples are filled from neighbours (or the
+    template) for the matching only.
+    """
+    from dtaidistance import dtw_ndim
+
+    template = fill_unknown(template_deg, np.zeros_like(template_deg)) / scale_deg
+    series = fill_unknown(series_deg, template_deg) / scale_deg
+    mapping = np.empty(len(template))
+    for lo, hi in ((0, CONTACT_INDEX + 1), (CONTACT_INDEX, len(template))):
+        a = np.ascontiguousarray(template[lo:hi], dtype=np.double)
+        b = np.ascontiguousarray(series[lo:hi], dtype=np.double)
+        path = dtw_ndim.warping_path(a, b, window=band, use_c=True)
+        matched = np.zeros(hi - lo)
+        counts = np.zeros(hi - lo)
+        for i, j in path:
+            matched[i] += j
+            counts[i] += 1
+        half = matched / np.maximum(counts, 1)
+        half = gaussian_filter1d(half, 1.0, mode="nearest")
+        half = np.maximum.accumulate(np.clip(half, 0, hi - lo - 1))
+        half[0], half[-1] = 0.0, hi - lo - 1.0  # the window's ends and contact stay put
+        mapping[lo:hi] = lo + half
+    return np.maximum.accumulate(mapping)
+
+
+def warp(values: np.ndarray, mapping: np.ndarray) -> np.ndarray:
+    """(N, C) values read at the fractional samples of `mapping` (NaN stays NaN)."""
+    samples = np.arange(len(values))
+    return np.column_stack([_interp_valid(mapping, samples, values[:, c])
+                            for c in range(values.shape[1])])
+
+
+def inverse(mapping: np.ndarray) -> np.ndarray:
+    """The template sample matched to each series sample (mapping is non-decreasing)."""
+    n = len(mapping)
+    strictly = mapping + np.arange(n) * 1e-6
+    return np.interp(np.arange(n), strictly, np.arange(n, dtype=float))
+
+
+# ----- building --------------------------------------------------------------------------------
+def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassReference:
+    """The template of one class from its experts' windows (see the module docstring)."""
+    stack = np.stack([w.angle_deg for w in windows])  # (K, N, C)
+    template = _nanmedian(stack)
+    scale = _channel_scale(stack)
+    mappings = [np.arange(len(GRID_S), dtype=float)] * len(windows)
+    for _ in range(REFINE_PASSES):
+        mappings = [align(template, w.angle_deg, scale) for w in windows]
+        stack = np.stack([warp(w.angle_deg, m) for w, m in zip(windows, mappings)])
+        template = _nanmedian(stack)
+    count = np.isfinite(stack).sum(axis=0)
+    spread = 1.4826 * _nanmedian(np.abs(stack - template))
+    spread = gaussian_filter1d(np.nan_to_num(spread, nan=SPREAD_FLOOR_DEG), 1.0, axis=0,
+                               mode="nearest")
+    spread = np.maximum(spread, SPREAD_FLOOR_DEG)
+    known = count >= min(MIN_EXPERTS, len(windows))
+    template = np.where(known, template, np.nan)
+    spread = np.where(known, spread, np.nan)
+    starts = {}
+    for phase in PHASES:
+        times = [w.phase_starts_s[phase] for w in windows if phase in w.phase_starts_s]
+        mapped = [_template_time(m, s) for m, s in zip(mappings, times)]
+        if mapped:
+            starts[phase] = round(float(np.median(mapped)), 4)
+    return ClassReference(label, template, spread, count, starts,
+                          tuple(w.source for w in windows))
+
+
+def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] | None = None
+                  ) -> ReferenceLibrary:
+    """A library from expert windows grouped by class (a class needs `MIN_EXPERTS` strokes)."""
+    references = {label: build_class_reference(label, items)
+                  for label, items in sorted(windows.items()) if len(items) >= MIN_EXPERTS}
+    return ReferenceLibrary(references, card or {})
+
+
+# ----- internals ---------------------------------------------------------------------------------
+def _template_time(mapping: np.ndarray, series_time_s: float) -> float:
+    """Time from contact on the template's axis of a series time (s from contact)."""
+    sample = CONTACT_INDEX + series_time_s * RATE_HZ
+    return (float(np.interp(sample, mapping, np.arange(len(mapping)))) - CONTACT_INDEX) / RATE_HZ
+
+
+def _channel_scale(stack: np.ndarray) -> np.ndarray:
+    """(C,) typical spread of each channel across strokes, for weighting channels in DTW."""
+    spread = 1.4826 * _nanmedian(np.abs(stack - _nanmedian(stack)))
+    typical = np.array([np.nanmedian(col) if np.isfinite(col).any() else SPREAD_FLOOR_DEG
+                        for col in spread.T])
+    return np.maximum(np.nan_to_num(typical, nan=SPREAD_FLOOR_DEG), SPREAD_FLOOR_DEG)
+
+
+def _nanmedian(stack: np.ndarray) -> np.ndarray:
+    """Median over the first axis ignoring NaN, NaN where every value is NaN (no warning)."""
+    sorted_ = np.sort(stack, axis=0)
+    count = np.isfinite(stack).sum(axis=0)
+    lo = np.clip((count - 1) // 2, 0, None)
+    hi = np.clip(count // 2, 0, None)
+    low = np.take_along_axis(sorted_, lo[None], axis=0)[0]
+    high = np.take_along_axis(sorted_, hi[None], axis=0)[0]
+    return np.where(count > 0, (low + high) / 2, np.nan)
+
+
+def _interp_valid(positions: np.ndarray, frames: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation at fractional frame positions; NaN next to unknown or outside."""
+    out = np.full(len(positions), np.nan)
+    inside = (positions >= 0) & (positions <= len(values) - 1)
+    lo = np.floor(np.clip(positions, 0, len(values) - 1)).astype(int)
+    hi = np.minimum(lo + 1, len(values) - 1)
+    weight = np.clip(positions, 0, len(values) - 1) - lo
+    both = inside & np.isfinite(values[lo]) & np.isfinite(values[hi])
+    out[both] = ((1 - weight) * values[lo] + weight * values[hi])[both]
+    return out
+
+
+def fill_unknown(values: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Unknown samples interpolated along time; a channel with no sample takes the fallback."""
+    out = values.copy()
+    samples = np.arange(len(values))
+    for c in range(values.shape[1]):
+        known = np.isfinite(out[:, c])
+        if known.any():
+            out[:, c] = np.interp(samples, samples[known], out[known, c])
+        else:
+            out[:, c] = np.nan_to_num(fallback[:, c], nan=0.0)
+    return np.nan_to_num(out, nan=0.0)
+
+
+def _rounded(values: np.ndarray) -> list[list[float | None]]:
+    return [[None if not np.isfinite(v) else round(float(v), 3) for v in row] for row in values]

@@ -1,0 +1,147 @@
+"""The reachable target: the expert reference driven through the paper's tracking model.
+
+For each two-link chain (both legs: hip, knee; the hitting arm: shoulder, elbow) the admitted
+exoskeleton of `tennis_coach.control` tracks theta_r, the class reference time-aligned to the
+student, while coupled to the student's own angles theta_h by a spring-damper (eq. 55):
+
+    M dth'' + B dth' + K dth = alpha T_int,  theta_d = theta_r + dth           (eq. 54)
+    T_int = K_he (theta_h - theta_e) + B_he (theta_h' - theta_e')              (eq. 55)
+
+and the DOB-SMC controller (eqs. 20, 25, 29, 31) makes the chain's angle theta_e follow
+theta_d. theta_e is the target this student can reach. Passive mode (stiff K) keeps it on the
+reference; active mode (compliant K) lets it yield towards the student. The chain is scaled to
+the student (`TwoLinkParams.from_segments`: segment lengths from the skeleton, body mass), with no
+friction (a virtual chain, not the paper's exoskeleton). Both modes of all three chains run in
+one batch of six trajectories. Trunk lean and shoulder tilt have no chain: their target is the
+aligned reference itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tennis_coach.control import Admittance, HumanCoupling, TrackingModel, TwoLinkParams, simulate
+from tennis_coach.control.simulate import SimulationSettings
+from tennis_coach.correction.chains import CHAIN_KIND, CHAINS, CHANNELS, segment_lengths_m
+from tennis_coach.correction.reference import GRID_S, RATE_HZ, fill_unknown
+from tennis_coach.errors import InputError
+from tennis_coach.pose.sequence import SkeletonSequence
+
+MODES = ("passive", "active")
+STEPS_PER_SAMPLE = 34  # RK4 steps per grid sample: a 0.98 ms step, the paper's 1 ms nearly
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    """The `[correction]` section of the TOML config: mode, body, admittance and coupling."""
+
+    mode: str = "passive"
+    body_mass_kg: float = 70.0
+    body_height_m: float = 1.75
+    passive_inertia_kgm2: float = 1.0
+    passive_damping_nms_per_rad: float = 140.0
+    passive_stiffness_nm_per_rad: float = 5000.0
+    active_inertia_kgm2: float = 1.0
+    active_damping_nms_per_rad: float = 16.0
+    active_stiffness_nm_per_rad: float = 20.0
+    torque_gain: float = 1.0
+    coupling_stiffness_nm_per_rad: float = 50.0
+    coupling_damping_nms_per_rad: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(None, f"mode must be passive or active, got {self.mode!r}")
+        for name in ("body_mass_kg", "body_height_m", "passive_inertia_kgm2",
+                     "passive_stiffness_nm_per_rad", "active_inertia_kgm2",
+                     "active_stiffness_nm_per_rad"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(None, f"{name} must be a positive number, got {value}")
+        if not 20 <= self.body_mass_kg <= 250 or not 1.0 <= self.body_height_m <= 2.5:
+            raise InputError(None, "body_mass_kg must be within 20-250 and body_height_m "
+                                   "within 1.0-2.5")
+        for name in ("passive_damping_nms_per_rad", "active_damping_nms_per_rad", "torque_gain",
+                     "coupling_stiffness_nm_per_rad", "coupling_damping_nms_per_rad"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(None, f"{name} must be a non-negative number, got {value}")
+
+    def admittance(self, mode: str) -> tuple[float, float, float]:
+        """(M, B, K) of a mode."""
+        return tuple(getattr(self, f"{mode}_{name}") for name in (
+            "inertia_kgm2", "damping_nms_per_rad", "stiffness_nm_per_rad"))
+
+
+@dataclass(frozen=True)
+class Targets:
+    """theta_e of each mode on the grid, (N, C) degrees, and the coupling torque T_int (N, C)."""
+
+    target_deg: dict[str, np.ndarray]
+    interaction_nm: dict[str, np.ndarray]  # NaN for the channels without a chain
+
+
+def reachable_targets(reference_deg: np.ndarray, student_deg: np.ndarray,
+                      prepared: SkeletonSequence, config: CorrectionConfig = CorrectionConfig()
+                      ) -> Targets:
+    """Simulate every chain in both modes; inputs are (N, C) degrees on `GRID_S` (NaN allowed)."""
+    reference = fill_unknown(reference_deg, student_deg)
+    human = fill_unknown(student_deg, reference)
+    torso_m = 0.288 * config.body_height_m
+    plants, refs, humans, admittances = [], [], [], []
+    for mode in MODES:
+        for chain, joints in CHAINS.items():
+            kind = CHAIN_KIND[chain]
+            lengths = segment_lengths_m(prepared, kind, left=chain == "left_leg", torso_m=torso_m)
+            plants.append(TwoLinkParams.from_segments(lengths, config.body_mass_kg, kind))
+            columns = [CHANNELS.index(j) for j in joints]
+            refs.append(np.radians(reference[:, columns]))
+            humans.append(np.radians(human[:, columns]))
+            admittances.append(config.admittance(mode))
+    table = np.array(admittances)  # (batch, 3): M, B, K per trajectory, same for both joints
+    model = TrackingModel.for_chain(
+        TwoLinkParams.stack(plants), disturbance=None,
+        admittance=Admittance(inertia_kgm2=np.repeat(table[:, :1], 2, axis=1),
+                              damping_nms_per_rad=np.repeat(table[:, 1:2], 2, axis=1),
+                              stiffness_nm_per_rad=np.repeat(table[:, 2:], 2, axis=1),
+                              torque_gain=(config.torque_gain,) * 2),
+        coupling=HumanCoupling((config.coupling_stiffness_nm_per_rad,) * 2,
+                               (config.coupling_damping_nms_per_rad,) * 2))
+    times = GRID_S - GRID_S[0]
+    settings = SimulationSettings(duration_s=float(times[-1]),
+                                  step_s=1.0 / (RATE_HZ * STEPS_PER_SAMPLE),
+                                  record_every=STEPS_PER_SAMPLE)
+    result = simulate(model, (times, np.stack(refs)), human=(times, np.stack(humans)),
+                      settings=settings)
+    return _per_mode(result.angle_rad, result.interaction_nm, reference)
+
+
+def _per_mode(angle_rad: np.ndarray, interaction_nm: np.ndarray, reference_deg: np.ndarray
+              ) -> Targets:
+    """Unstack the batch (mode-major, then chains) into (N, C) tables per mode."""
+    targets, torques = {}, {}
+    k = 0
+    for mode in MODES:
+        target = reference_deg.copy()
+        torque = np.full(reference_deg.shape, np.nan)
+        for joints in CHAINS.values():
+            columns = [CHANNELS.index(j) for j in joints]
+            target[:, columns] = np.degrees(angle_rad[k])
+            torque[:, columns] = interaction_nm[k]
+            k += 1
+        targets[mode], torques[mode] = target, torque
+    return Targets(targets, torques)
+
+
+def load_correction_config(path: Path | None = None, **changes: Any) -> CorrectionConfig:
+    """Packaged `[correction]` defaults, then the TOML file, then the given non-None options."""
+    from tennis_coach.config import build, load_toml, override
+
+    try:
+        config = build(CorrectionConfig, load_toml(path)["correction"])
+    except InputError as error:
+        raise InputError(path, f"[correction] {error.problem}") from None
+    return override(config, **changes)

@@ -1,0 +1,65 @@
+"""`tennis-coach demo`: a good rendered forehand and the same stroke with a known fault, scored.
+
+No footage is needed. Nine rendered forehands with natural variation (swing and knee amplitudes,
+place in the frame) are the experts of a small reference library, built with the same code as
+`tennis-coach reference build`. Then two clips are rendered to video and analyzed through the
+whole pipeline (region growing, BlazePose, angles, segmentation, classifier, correction): a good
+forehand and the same forehand with the knees kept straight. Both scores and the advice are
+printed; the fault must be named ("... knee ... straighter than the target, bend it more").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tennis_coach.analysis import AnalysisResult, analyze
+from tennis_coach.correction.build import expert_window
+from tennis_coach.correction.reference import ReferenceLibrary, build_library
+from tennis_coach.files import write_atomic
+from tennis_coach.synth import StrokeParams, render_stroke, write_clip
+
+EXPERT_VARIANTS = [StrokeParams(swing_scale=swing, knee_scale=knee, position=(x, 0.5), seed=k)
+                   for k, (swing, knee, x) in enumerate(
+                       [(0.9, 0.9, 0.45), (1.0, 1.0, 0.5), (1.1, 1.1, 0.55), (0.95, 1.1, 0.5),
+                        (1.05, 0.9, 0.48), (1.0, 1.2, 0.52), (0.9, 1.0, 0.5), (1.1, 0.95, 0.47),
+                        (1.0, 0.85, 0.53)])]
+GOOD = StrokeParams(swing_scale=1.0, knee_scale=1.05, seed=11)
+STIFF_KNEES = StrokeParams(swing_scale=1.0, knee_scale=0.0, seed=11)
+
+
+def demo_library() -> ReferenceLibrary:
+    """The rendered experts' forehand reference (their exact joints, as a club's expert file)."""
+    windows = [expert_window(render_stroke(params).truth, f"rendered expert {k + 1}", "right")
+               for k, params in enumerate(EXPERT_VARIANTS)]
+    return build_library({"forehand": windows}, {"name": "rendered experts (demo)"})
+
+
+def run_demo(outdir: Path, progress: bool = True) -> dict[str, AnalysisResult]:
+    """Render, analyze and print the good and the faulty forehand; write their analyses."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    library = demo_library()
+    library.save(outdir / "demo_references.json")
+    results = {}
+    for name, params in (("good_forehand", GOOD), ("stiff_knees_forehand", STIFF_KNEES)):
+        paths = write_clip(render_stroke(params), outdir / name)
+        result = analyze(paths["video"], handedness="right", reference=library,
+                         stroke_class="forehand", progress=progress)
+        write_atomic(outdir / f"{name}.analysis.json", _json(result))
+        results[name] = result
+        print(result.summary())
+    good, faulty = (_score(results[k]) for k in ("good_forehand", "stiff_knees_forehand"))
+    print(f"good forehand {good:.0f}/100, knees kept straight {faulty:.0f}/100 "
+          f"(reference: {len(EXPERT_VARIANTS)} rendered experts); files in {outdir}")
+    return results
+
+
+def _score(result: AnalysisResult) -> float:
+    scored = [s.correction.assessment.score for s in result.strokes
+              if s.correction is not None and s.correction.scored]
+    return max(scored) if scored else float("nan")
+
+
+def _json(result: AnalysisResult) -> str:
+    import json
+
+    return json.dumps(result.to_dict(), indent=2)
