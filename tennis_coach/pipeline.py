@@ -310,6 +310,8 @@ def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     else:
         run = extract_skeleton(path, options, progress)
         seq = run.skeleton
+    if not seq.torso_length() > 0:
+        raise InputError(path, "the skeleton has no size (neck and pelvis at the same point)")
     return seq.replace(fps=seq.fps * options.slow_motion), run
 
 
@@ -429,20 +431,3 @@ def _print_summary(summary: dict[str, Any]) -> None:
           f"a skeleton, {summary['handedness']}-handed; {summary['cleaning_summary']}")
     for name, path in summary["files"].items():
         print(f"  {name:>18}: {path}")
-
-
-def run_demo(outdir: Path, progress: bool = True) -> dict[str, Any]:
-    """Render a synthetic forehand, run `pose` on it, and compare with the known truth."""
-    from tennis_coach.synth import StrokeParams, render_stroke, write_clip
-
-    outdir.mkdir(parents=True, exist_ok=True)
-    clip = render_stroke(StrokeParams())
-    paths = write_clip(clip, outdir / "synthetic_forehand")
-    summary = run_pose_command(Path(paths["video"]), outdir, PoseOptions.from_config(None),
-                               write_video=True, progress=progress)
-    measured = pd.read_csv(summary["files"]["angles_csv"])
-    errors = {c: float(np.nanmedian(np.abs(measured[c] - clip.angles[c])))
-              for c in ("right_elbow_deg", "right_shoulder_deg", "right_knee_deg")}
-    print("median angle error against the rendered truth: " +
-          ", ".join(f"{c} {e:.1f} deg" for c, e in errors.items()))
-    return summary

@@ -278,3 +278,11 @@ def test_pose_on_its_own_output_keeps_the_stem(tmp_path, keypoints):
         f"stroke{suffix}" for suffix in (".keypoints.json", ".keypoints.csv", ".angles.csv",
                                          ".raw_keypoints.json", ".angles.png", ".summary.json"))
     assert json.loads(Path(again["files"]["keypoints_json"]).read_text())["cleaned"] is True
+
+
+def test_skeleton_without_size_is_refused(tmp_path, capsys, truth):
+    points = truth.points.copy()
+    points[..., :2] = 100.0  # every joint at one point
+    path = truth.replace(points=points).save(tmp_path / "dot.json")
+    assert main(["pose", str(path), "-o", str(tmp_path / "o")]) == 2
+    one_error_line(capsys, "dot.json", "no size")
