@@ -18,9 +18,9 @@ from types import TracebackType
 
 from tennis_coach.errors import InputError
 
-# The middle suffixes of the files we write (`serve.keypoints.json` -> `serve`).
+# The middle suffixes of what `pose` and `analyze` write (`serve.keypoints.json` -> `serve`).
 OUTPUT_SUFFIXES = ("keypoints", "raw_keypoints", "angles", "annotated", "summary", "analysis",
-                   "truth", "mask", "card", "confusion")
+                   "report")
 FORBIDDEN_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 # mkstemp's 8 random characters; names without a pid come from earlier versions: stale.
 TEMP_NAME = re.compile(r"^\..*\.tmp\.(?:(?P<pid>\d+)\.)?[a-z0-9_]{8}(\.[^.]+)?$")

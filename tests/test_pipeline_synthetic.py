@@ -120,10 +120,12 @@ def test_prefetch_keeps_order_and_reraises():
 
 def test_slow_motion_factor_scales_time_and_velocity(rendered, tmp_path):
     _, paths = rendered
-    unfiltered = ("--quiet", "--cutoff-hz", "0")  # the same samples in both runs
-    normal = run_cli("pose", str(paths["truth"]), "-o", str(tmp_path / "a"), *unfiltered)
-    slow = run_cli("pose", str(paths["truth"]), "-o", str(tmp_path / "b"), *unfiltered,
-                   "--slow-motion", "4")
+    # the same filter relative to the frame rate (6 Hz at 30 fps, 24 Hz at 4 x 30 fps): the same
+    # samples in both runs
+    normal = run_cli("pose", str(paths["truth"]), "-o", str(tmp_path / "a"), "--quiet",
+                     "--cutoff-hz", "6")
+    slow = run_cli("pose", str(paths["truth"]), "-o", str(tmp_path / "b"), "--quiet",
+                   "--cutoff-hz", "24", "--slow-motion", "4")
     assert normal.returncode == 0 and slow.returncode == 0, slow.stderr
     a = pd.read_csv(tmp_path / "a" / "forehand.truth.angles.csv")
     b = pd.read_csv(tmp_path / "b" / "forehand.truth.angles.csv")
@@ -131,4 +133,4 @@ def test_slow_motion_factor_scales_time_and_velocity(rendered, tmp_path):
     np.testing.assert_allclose(b["right_elbow_deg_per_s"], 4 * a["right_elbow_deg_per_s"],
                                rtol=1e-3, atol=0.5)
     bad = run_cli("pose", str(paths["truth"]), "-o", str(tmp_path / "c"), "--slow-motion", "0")
-    assert bad.returncode == 2 and "slow_motion" in bad.stderr
+    assert bad.returncode == 2 and "--slow-motion" in bad.stderr
