@@ -187,11 +187,13 @@ def run_faults() -> dict:
                         top[size] = (first is not None and first.channel == channel
                                      and first.phase == phase,
                                      first is not None and first.channel == channel
-                                     and np.sign(first.deviation) == direction * flex_sign)
+                                     and np.sign(first.deviation) == direction * flex_sign,
+                                     any(a.channel == channel for a in advice))
                     if len(scores) < len(FAULT_SIZES_DEG):
                         skipped += 1
                         continue
-                    rho = spearmanr(FAULT_SIZES_DEG, scores).statistic
+                    rho = (spearmanr(FAULT_SIZES_DEG, scores).statistic if np.ptp(scores) > 0
+                           else np.nan)
                     cases.append({"label": label, "joint": joint, "phase": phase,
                                   "direction": direction, "scores": scores,
                                   "spearman": None if np.isnan(rho) else float(rho),
@@ -201,13 +203,15 @@ def run_faults() -> dict:
         named = [c["top"][str(size)][0] for c in cases]
         direction_ok = [c["top"][str(size)][1] for c in cases if c["top"][str(size)][0]]
         cost = [c["scores"][0] - c["scores"][FAULT_SIZES_DEG.index(size)] for c in cases]
+        in_advice = float(np.mean([c["top"][str(size)][2] for c in cases]))
         out[f"{size}deg"] = {"top_advice_names_joint_and_phase": round(float(np.mean(named)), 3),
                              "direction_right_when_named": round(float(np.mean(direction_ok)), 3)
                              if direction_ok else None,
-                             "mean_score_cost": round(float(np.mean(cost)), 2)}
+                             "mean_score_cost": round(float(np.mean(cost)), 2),
+                             "joint_in_any_advice": round(in_advice, 3)}
         print(f"  {size:2d} deg: top advice names joint and phase {np.mean(named):.1%}, direction "
               f"right when named {np.mean(direction_ok) if direction_ok else float('nan'):.1%}, "
-              f"mean score cost {np.mean(cost):.1f}")
+              f"mean score cost {np.mean(cost):.1f}; the joint in any of the advice {in_advice:.1%}")
     rhos = [c["spearman"] for c in cases if c["spearman"] is not None]
     out["median_spearman"] = round(float(np.median(rhos)), 3) if rhos else None
     print(f"  {len(cases)} cases ({skipped} skipped: the fault would fold the angle through "
@@ -289,8 +293,37 @@ def main() -> None:
     (RESULTS / f"correction_{args.what}.json").write_text(json.dumps(result, indent=2))
 
 
+THETIS_CLASSES = {"backhand": "backhand", "foreopen": "forehand", "serkick": "serve"}
+
+
 def run_amateurs() -> dict:
-    raise SystemExit("see below")
+    """THETIS amateur clips (whole video pipeline) against held-out experts of the same class."""
+    from tennis_coach.correction.reference import load_library
+    from tennis_coach.pipeline import extract_skeleton
+
+    experts = run_experts()["per_class"]
+    library = load_library()
+    rows = []
+    for clip in sorted((DATA / "thetis_clips").glob("*.*")):
+        label = next((v for k, v in THETIS_CLASSES.items() if k in clip.stem), None)
+        if label is None:
+            continue
+        correction, _ = score(extract_skeleton(clip).skeleton, label, library)
+        rows.append({"clip": clip.name, "class": label,
+                     "score": correction.assessment.score if correction.scored else None,
+                     "reason": correction.reason,
+                     "top_advice": correction.assessment.advice[0].message
+                     if correction.scored and correction.assessment.advice else ""})
+    out: dict = {"clips": rows, "by_class": {}}
+    for label in sorted({r["class"] for r in rows}):
+        scores = [r["score"] for r in rows if r["class"] == label and r["score"] is not None]
+        out["by_class"][label] = {"amateur_median": float(np.median(scores)) if scores else None,
+                                  "held_out_expert_median": experts[label]["median"]}
+        print(f"  {label:>9}: amateurs median {out['by_class'][label]['amateur_median']} "
+              f"({len(scores)} clips) vs held-out experts {experts[label]['median']}")
+    for r in rows:
+        print(f"    {r['clip']}: {r['score']} {r['reason']} {r['top_advice']}")
+    return out
 
 
 if __name__ == "__main__":

@@ -110,7 +110,8 @@ def deviation_with(channel: str, phase_span: tuple[int, int], offset_deg: float)
     phases = {"backswing": (5, 20), "forward_swing": (20, CONTACT_INDEX - 1),
               "contact": (CONTACT_INDEX - 1, CONTACT_INDEX + 2),
               "follow_through": (CONTACT_INDEX + 2, N)}
-    return Deviation(student, target, target, spread, student - target, phases, {}, {})
+    return Deviation(student, target, target, spread, student - target, phases, {}, {},
+                     np.full(C, 8.0))
 
 
 @pytest.mark.parametrize("channel, offset, words", [
@@ -183,8 +184,8 @@ def test_a_stroke_scores_lower_with_straight_knees():
         result = correct_stroke(prepared, stroke, "forehand", side, library)
         scores.append(result.assessment.score)
         if knee_scale == 0.0:
-            assert "knee" in result.assessment.advice[0].joint
-            assert "bend it more" in result.assessment.advice[0].message
+            knees = [a for a in result.assessment.advice if "knee" in a.joint]
+            assert knees and all("bend it more" in a.message for a in knees)
     assert scores[0] > scores[1] > scores[2]
 
 

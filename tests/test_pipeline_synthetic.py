@@ -98,10 +98,18 @@ def test_pose_command_writes_every_output(rendered, tmp_path):
 
 
 def test_demo_command(tmp_path):
-    result = run_cli("demo", "-o", str(tmp_path), "--quiet")
+    from tennis_coach.demo import run_demo
+
+    results = run_demo(tmp_path, progress=False)
+    good, faulty = (results[k].strokes[0].correction for k in ("good_forehand",
+                                                                "stiff_knees_forehand"))
+    assert good.assessment.score > faulty.assessment.score
+    first = faulty.assessment.advice[0]
+    assert "knee" in first.joint and "bend it more" in first.message
+    assert (tmp_path / "stiff_knees_forehand.analysis.json").exists()
+    result = run_cli("demo", "-o", str(tmp_path / "cli"))
     assert result.returncode == 0, result.stderr
-    assert "median angle error against the rendered truth" in result.stdout
-    assert (tmp_path / "synthetic_forehand.annotated.mp4").exists()
+    assert "knees kept straight" in result.stdout and "bend it more" in result.stdout
 
 
 def test_prefetch_keeps_order_and_reraises():

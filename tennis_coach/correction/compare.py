@@ -4,7 +4,9 @@ The student's `StrokeWindow` is aligned to the class reference (contact on conta
 each half: `reference.align`), which gives the reference median and spread on the student's
 own time axis and the reference's phases in the student's time. Deviation = theta_h - theta_e
 (student minus reachable target) in degrees of the control convention, normalised by the expert
-spread at that instant (z). Channels whose measurement is unreliable in this stroke (known in
+spread at that instant. It is split in two: the whole-stroke offset (its median over the stroke,
+per channel, against the experts' offset spread) and the local deviation left in each phase
+(against the experts' local spread at that instant, z). Channels whose measurement is unreliable in this stroke (known in
 under `MIN_VALID_FRACTION` of the window, or jumping more than `MAX_STEP_DEG` between samples)
 are dropped with the reason. Timing: each phase's duration in the student's time over the
 reference's (from the DTW path).
@@ -48,11 +50,24 @@ class Deviation:
     phases: dict[str, tuple[int, int]]
     duration_ratio: dict[str, float]
     unreliable: dict[str, str]  # channel -> reason it is left out
+    offset_spread_deg: np.ndarray  # (C,)
+
+    @property
+    def offset_deg(self) -> np.ndarray:
+        """(C,) the whole-stroke offset: median deviation over the stroke (NaN if unknown)."""
+        known = np.isfinite(self.deviation_deg).any(axis=0)
+        return np.where(known, np.nanmedian(np.where(known, self.deviation_deg, 0.0), axis=0),
+                        np.nan)
+
+    @property
+    def local_deg(self) -> np.ndarray:
+        """(N, C) deviation once the whole-stroke offset is taken out."""
+        return self.deviation_deg - self.offset_deg
 
     @property
     def z(self) -> np.ndarray:
-        """(N, C) deviation in expert spreads."""
-        return self.deviation_deg / self.spread_deg
+        """(N, C) local deviation in expert spreads."""
+        return self.local_deg / self.spread_deg
 
 
 def align_student(window: StrokeWindow, reference: ClassReference) -> Alignment:
@@ -73,7 +88,8 @@ def align_student(window: StrokeWindow, reference: ClassReference) -> Alignment:
                      phases, ratio)
 
 
-def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray) -> Deviation:
+def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray,
+              offset_spread_deg: np.ndarray) -> Deviation:
     """Student minus target, reliable channels only."""
     student = window.angle_deg
     unreliable = unreliable_channels(student)
@@ -82,7 +98,7 @@ def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray
     for channel in unreliable:
         dev[:, CHANNELS.index(channel)] = np.nan
     return Deviation(student, target_deg, alignment.reference_deg, alignment.spread_deg, dev,
-                     alignment.phases, alignment.duration_ratio, unreliable)
+                     alignment.phases, alignment.duration_ratio, unreliable, offset_spread_deg)
 
 
 def unreliable_channels(student_deg: np.ndarray) -> dict[str, str]:

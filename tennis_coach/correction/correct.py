@@ -57,7 +57,8 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
                                 f"{span:.1f} s around contact has a skeleton", window=window)
     alignment = align_student(window, reference)
     targets = reachable_targets(alignment.reference_deg, window.angle_deg, prepared, config)
-    dev = deviation(window, alignment, targets.target_deg[config.mode])
+    dev = deviation(window, alignment, targets.target_deg[config.mode],
+                    reference.offset_spread_deg)
     return StrokeCorrection(label, config.mode, reference_name, assess(dev, handedness), "", dev,
                             targets, window)
 

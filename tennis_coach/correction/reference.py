@@ -7,9 +7,11 @@ dynamic time warping (dtaidistance, `align`): every stroke is warped onto the te
 before-contact and after-contact halves separately so that contact stays on contact, and the
 template becomes the per-sample median of the warped strokes (twice). The library keeps, per
 class, channel and normalised time (-1 = `BEFORE_S` before contact, 0 = contact, 1 = `AFTER_S`
-after): the median, a robust spread (1.4826 x the median absolute deviation, at least
-`SPREAD_FLOOR_DEG`, lightly smoothed over time), the number of experts behind each sample, and the
-median phase boundaries. It is saved as JSON (a data format: loading runs no code).
+after): the median, the number of experts behind each sample, the median phase boundaries, and
+two robust spreads (1.4826 x the median absolute deviation, at least `SPREAD_FLOOR_DEG`): that of
+each expert's whole-stroke offset from the median (per channel: in 2D much of it is where the
+camera stood), and that of what is left once the offset is taken out (per sample, lightly
+smoothed over time). It is saved as JSON (a data format: loading runs no code).
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ class ClassReference:
     spread_deg: np.ndarray  # (N, C)
     n_experts: np.ndarray  # (N, C) experts behind each sample
     phase_starts_s: dict[str, float]  # s from contact on the template's time axis
+    offset_spread_deg: np.ndarray  # (C,) spread of the experts' whole-stroke offsets
     sources: tuple[str, ...] = ()
     channels: tuple[str, ...] = CHANNELS
 
@@ -90,6 +93,7 @@ class ClassReference:
         return {"label": self.label, "channels": list(self.channels),
                 "median_deg": _rounded(self.median_deg), "spread_deg": _rounded(self.spread_deg),
                 "n_experts": self.n_experts.astype(int).tolist(),
+                "offset_spread_deg": _rounded(self.offset_spread_deg[None])[0],
                 "phase_starts_s": self.phase_starts_s, "sources": list(self.sources)}
 
     @classmethod
@@ -107,9 +111,13 @@ class ClassReference:
             raise ValueError("channels differ from this version's")
         if not (np.nan_to_num(arrays["spread_deg"], nan=1.0) > 0).all():
             raise ValueError(f"spread of {data['label']!r} must be positive")
+        offset = np.array(data["offset_spread_deg"], dtype=float)
+        if offset.shape != (len(CHANNELS),) or not (offset > 0).all():
+            raise ValueError(f"offset_spread_deg of {data['label']!r} must be {len(CHANNELS)} "
+                             f"positive numbers")
         starts = {str(k): float(v) for k, v in data["phase_starts_s"].items()}
         return cls(str(data["label"]), arrays["median_deg"], arrays["spread_deg"],
-                   arrays["n_experts"].astype(int), starts, tuple(data.get("sources", ())))
+                   arrays["n_experts"].astype(int), starts, offset, tuple(data.get("sources", ())))
 
 
 @dataclass(frozen=True)
@@ -257,7 +265,12 @@ def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassRefer
         stack = np.stack([warp(w.angle_deg, m) for w, m in zip(windows, mappings)])
         template = _nanmedian(stack)
     count = np.isfinite(stack).sum(axis=0)
-    spread = 1.4826 * _nanmedian(np.abs(stack - template))
+    offsets = _nanmedian(np.swapaxes(stack - template, 0, 1))  # (K, C) whole-stroke offsets
+    offset_spread = 1.4826 * _nanmedian(np.abs(offsets - _nanmedian(offsets)))
+    offset_spread = np.maximum(np.nan_to_num(offset_spread, nan=SPREAD_FLOOR_DEG),
+                               SPREAD_FLOOR_DEG)
+    local = stack - template - np.nan_to_num(offsets)[:, None, :]
+    spread = 1.4826 * _nanmedian(np.abs(local - _nanmedian(local)))
     spread = gaussian_filter1d(np.nan_to_num(spread, nan=SPREAD_FLOOR_DEG), 1.0, axis=0,
                                mode="nearest")
     spread = np.maximum(spread, SPREAD_FLOOR_DEG)
@@ -270,7 +283,7 @@ def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassRefer
         mapped = [_template_time(m, s) for m, s in zip(mappings, times)]
         if mapped:
             starts[phase] = round(float(np.median(mapped)), 4)
-    return ClassReference(label, template, spread, count, starts,
+    return ClassReference(label, template, spread, count, starts, offset_spread,
                           tuple(w.source for w in windows))
 
 

@@ -1,7 +1,9 @@
 """Action-correction scores (0-100) and ranked advice from a stroke's deviations.
 
-Cells. For every reliable channel and phase: the mean signed deviation (deg), its mean in expert
-spreads `mean_z`, and its root mean square `rms_z` over the phase's known samples. For every
+Cells. For every reliable channel: a `whole_stroke` cell, its whole-stroke offset (deg) over the
+experts' offset spread; and for every phase: the mean local deviation (the offset taken out,
+deg), its mean in expert local spreads `mean_z`, and its root mean square `rms_z` over the
+phase's known samples. For every
 timed phase: a timing cell with z = log(duration ratio) / log(`TIMING_UNIT`) (a phase 1.5 times
 the reference's length is 1 spread off).
 
@@ -28,13 +30,14 @@ from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.correction.compare import TIMED_PHASES, Deviation
 
 TOLERANCE_Z = 1.0
-SCALE_Z = 4.0
+SCALE_Z = 3.0
 POWER = 2.0
 TIMING_UNIT = 1.5
 ADVICE_MIN_Z = 1.0
 ADVICE_MIN_DEG = 5.0
 MAX_ADVICE = 3
-PHASE_WORDS = {"ready": "ready position", "backswing": "backswing",
+WHOLE_STROKE = "whole_stroke"
+PHASE_WORDS = {WHOLE_STROKE: "whole stroke", "ready": "ready position", "backswing": "backswing",
                "forward_swing": "forward swing", "contact": "contact",
                "follow_through": "follow-through"}
 # channel kind -> (words when the student's value is above the target, below it)
@@ -99,9 +102,14 @@ def cell_score(rms_z: float) -> float:
 
 def cells_of(dev: Deviation) -> list[Cell]:
     """Every (channel, phase) cell with known samples, then the timing cells."""
-    z, deg = dev.z, dev.deviation_deg
+    z, deg = dev.z, dev.local_deg
+    offset_z = dev.offset_deg / dev.offset_spread_deg
     cells = []
     for c, channel in enumerate(CHANNELS):
+        if np.isfinite(offset_z[c]):
+            cells.append(Cell(channel, WHOLE_STROKE, round(float(dev.offset_deg[c]), 2),
+                              round(float(offset_z[c]), 3), round(abs(float(offset_z[c])), 3),
+                              cell_score(abs(float(offset_z[c])))))
         for phase, (start, stop) in dev.phases.items():
             values = z[start:stop, c]
             known = np.isfinite(values)
@@ -132,7 +140,7 @@ def assess(dev: Deviation, handedness: str) -> Assessment:
         [c.score for c in angle_cells if c.channel == ch])), 1)
         for ch in CHANNELS if any(c.channel == ch for c in angle_cells)}
     phases = {p: round(float(np.mean([c.score for c in angle_cells if c.phase == p])), 1)
-              for p in dev.phases if any(c.phase == p for c in angle_cells)}
+              for p in (WHOLE_STROKE, *dev.phases) if any(c.phase == p for c in angle_cells)}
     return Assessment(cell_score(power_mean), joints, phases, cells,
                       rank_advice(cells, handedness),
                       {body_side(ch, handedness): why for ch, why in dev.unreliable.items()})
