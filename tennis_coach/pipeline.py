@@ -31,6 +31,7 @@ KEYPOINT_SUFFIXES = {".json", ".csv"}
 PRIME_FRAMES = 15  # frames read ahead to start the background model
 SEED_MIN_VISIBILITY = 0.5
 VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variable frame rate
+ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
 MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
 # What `pose` writes for a clip `<stem>.mp4`: output key -> file name suffix.
 POSE_OUTPUTS = {
@@ -331,9 +332,13 @@ def frame_range(seq: SkeletonSequence, start_frame: int, end_frame: int | None,
 
 
 def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptions()) -> PoseResult:
-    """Clean a raw skeleton, find the hitting side, compute angles and angular velocities."""
-    cleaned, report = kinematics.clean(raw, options.kinematics)
-    cleaned = cleaned.replace(cleaned=True)
+    """Clean a raw skeleton (not again if it records that it is cleaned), find the hitting
+    side, compute angles and angular velocities."""
+    if raw.cleaned:
+        cleaned, report = raw, kinematics.CleaningReport(filtered=True)
+    else:
+        cleaned, report = kinematics.clean(raw, options.kinematics)
+        cleaned = cleaned.replace(cleaned=True)
     handedness = (kinematics.detect_handedness(cleaned) if options.handedness == "auto"
                   else options.handedness)
     angles = kinematics.joint_angles(cleaned)
@@ -412,7 +417,8 @@ def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -
         "frames_with_skeleton": int(result.raw.detected().sum()),
         "warning": detection_warning(int(result.raw.detected().sum()), result.raw.n_frames),
         "handedness": result.handedness, "cleaning": asdict(result.report),
-        "cleaning_summary": result.report.summary(), "files": files,
+        "cleaning_summary": (ALREADY_CLEANED if result.raw.cleaned else result.report.summary()),
+        "files": files,
     }
     if run is not None:
         summary.update({

@@ -278,6 +278,18 @@ def test_pose_on_its_own_output_keeps_the_stem(tmp_path, keypoints):
         f"stroke{suffix}" for suffix in (".keypoints.json", ".keypoints.csv", ".angles.csv",
                                          ".raw_keypoints.json", ".angles.png", ".summary.json"))
     assert json.loads(Path(again["files"]["keypoints_json"]).read_text())["cleaned"] is True
+    assert again["cleaning_summary"].startswith("input already cleaned")
+
+
+def test_cleaned_keypoints_are_not_cleaned_again(tmp_path, keypoints):
+    from tennis_coach.pose import load_keypoints
+
+    first = run_pose_command(keypoints, tmp_path / "a", PoseOptions(), progress=False)
+    once = load_keypoints(first["files"]["keypoints_json"])
+    second = run_pose_command(Path(first["files"]["keypoints_json"]), tmp_path / "b",
+                              PoseOptions(), progress=False)
+    twice = load_keypoints(second["files"]["keypoints_json"])
+    np.testing.assert_array_equal(twice.points, once.points)
 
 
 def test_skeleton_without_size_is_refused(tmp_path, capsys, truth):
