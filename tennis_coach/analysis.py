@@ -27,7 +27,7 @@ from tennis_coach.correction.target import CorrectionConfig
 from tennis_coach.errors import InputError
 from tennis_coach.features import mirror_pair
 from tennis_coach.kinematics import clean, to_right_handed
-from tennis_coach.files import write_atomic
+from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
 
@@ -123,7 +123,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
     skeleton, _ = load_skeleton(path, options, progress)
-    cleaned, _ = clean(skeleton, stroke_model.feature_config.kinematics)
+    cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
+               else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     prepared, side = to_right_handed(cleaned, handedness)
     strokes = strokes_in(prepared, segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
@@ -151,7 +152,7 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
         raise InputError(clip, "--video needs a video input, not a keypoint file")
     result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
                      reference=reference, correction=correction, stroke_class=stroke_class)
-    stem = Path(clip).stem
+    stem = output_stem(clip)
     path = outdir / f"{stem}.analysis.json"
     write_atomic(path, json.dumps(result.to_dict(), indent=2))
     print(result.summary())
