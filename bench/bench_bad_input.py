@@ -225,8 +225,9 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
         pose("--slow-motion inf", "--slow-motion", "inf"),
         pose("--slow-motion 0", "--slow-motion", "0"),
         pose("keypoints with --video", "--video"),
-        Case("train --blocks 0", ["train", str(inputs["train_small"]), "-o", "{out}/m.skops",
-                                  "--blocks", "0"], REFUSED),
+        *[Case(f"train --blocks {n}", ["train", str(inputs["train_small"]), "-o",
+                                       "{out}/m.skops", "--blocks", n], REFUSED)
+          for n in ("0", "2")],
         Case("train --particles 0", ["train", str(inputs["train_small"]), "-o",
                                      "{out}/m.skops", "--particles", "0"], REFUSED),
         Case("train class with fewer clips than folds",
@@ -319,7 +320,8 @@ def main() -> int:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
     for run in runs:
-        message = (run.stderr.strip().splitlines() or [run.stdout.strip()[:80]])[0][:150]
+        message = (run.stderr.strip().splitlines() or run.stdout.strip().splitlines()
+                   or [""])[0][:150]
         flag = "PROBLEM " + ", ".join(run.problems) if run.problems else "ok"
         print(f"{run.case.name:<42} exit {run.code:>3}  {flag:<10}  {message}")
     totals = {name: sum(name in r.problems for r in runs) for name in TOTALS}

@@ -156,7 +156,7 @@ def test_simulate_refuses_a_huge_duration(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--blocks", "0"], ["--blocks", "at least 2"]),
+    (["--blocks", "2"], ["--blocks", "at least 3"]),
     (["--particles", "0"], ["--particles", "at least 1"]),
 ])
 def test_train_options(tmp_path, capsys, args, words):

@@ -142,3 +142,23 @@ def test_pose_cache_is_keyed_by_content_and_options(tmp_path):
     assert pose_cache_path(a, cache) != pose_cache_path(b, cache)  # same names, other clip
     assert pose_cache_path(a, cache) == pose_cache_path(c, cache)  # same clip, other name
     assert pose_cache_path(a, cache) != pose_cache_path(a, cache, PoseOptions(use_crop=False))
+
+
+def test_skipped_clips_are_printed_and_listed_in_the_card(tmp_path, caplog):
+    from tennis_coach.synth import StrokeParams, render_stroke
+
+    data = tmp_path / "data"
+    for label, swing in (("big", 1.3), ("small", 0.6)):
+        (data / label).mkdir(parents=True)
+        for k in range(4):
+            params = StrokeParams(duration_s=2.0, size=(320, 240), swing_scale=swing,
+                                  knee_scale=0.8 + 0.1 * k)
+            render_stroke(params).truth.save(data / label / f"{label}{k + 1}.json")
+    broken = data / "small" / "small9.json"
+    broken.write_text("{}")
+    card = train(data, tmp_path / "m.skops", tmp_path / "cache",
+                 TrainingOptions(n_blocks=3, n_particles=2, n_iterations=1), progress=False)
+    assert list(card["data"]["skipped"]) == [str(broken)]
+    assert f"{broken}: skipped:" in caplog.text
+    assert str(broken) in (tmp_path / "m.card.md").read_text()
+    assert load_model(tmp_path / "m.skops").classes == ["big", "small"]

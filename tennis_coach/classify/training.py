@@ -424,7 +424,8 @@ class TrainingOptions:
     feature_config: FeatureConfig = field(default_factory=FeatureConfig)
 
     def __post_init__(self) -> None:
-        for option, value, least in (("--blocks", self.n_blocks, 2),
+        # 3 blocks at least: the PSO search inside a training fold cross-validates on the others
+        for option, value, least in (("--blocks", self.n_blocks, 3),
                                      ("--particles", self.n_particles, 1),
                                      ("--iterations", self.n_iterations, 1),
                                      ("--seed", self.random_state, 0)):
