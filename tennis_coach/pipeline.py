@@ -117,10 +117,11 @@ def check_cutoff(options: PoseOptions, fps: float, path: str | Path) -> None:
     """InputError unless the low-pass cutoff is below the Nyquist frequency of `fps`."""
     nyquist_hz = fps / 2
     if options.kinematics.cutoff_hz >= nyquist_hz:
-        motion = f" x slow motion {options.slow_motion:g}" if options.slow_motion != 1 else ""
+        real = " in real time" if options.slow_motion != 1 else ""
         raise InputError(path, f"cutoff_hz {options.kinematics.cutoff_hz:g} Hz is at or above "
                                f"the Nyquist frequency {nyquist_hz:g} Hz of this clip "
-                               f"({fps:g} fps{motion}): give a lower --cutoff-hz")
+                               f"({fps:g} fps{real}): give a lower --cutoff-hz or "
+                               f"[kinematics] cutoff_hz")
 
 
 @dataclass(frozen=True)
