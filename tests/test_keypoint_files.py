@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -223,3 +224,13 @@ def test_mutated_files_give_a_sequence_or_an_input_error(tmp_path_factory, truth
         assert ((seq.confidence >= 0) & (seq.confidence <= 1)).all()
 
     check()
+
+
+def test_absurd_shoulders_give_no_overflow_in_the_derived_neck():
+    xy = np.ones((3, len(COCO17_JOINTS), 2))
+    xy[1, COCO17_JOINTS.index("left_shoulder")] = 1e308
+    xy[1, COCO17_JOINTS.index("right_shoulder")] = 1e308
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        seq = SkeletonSequence.from_joint_arrays(xy, None, COCO17_JOINTS, 30.0)
+    assert np.isnan(seq.joint_xy("neck")[1]).all() and np.isfinite(seq.joint_xy("neck")[0]).all()

@@ -72,9 +72,10 @@ class SkeletonSequence:
                        else np.asarray(self.frame_index, dtype=int))
         if frame_index.shape != (len(points),):
             raise ValueError("frame_index must have one entry per frame")
+        points = _sanitised(points)  # before deriving neck and pelvis from absurd values
         if names != CANONICAL_JOINTS:
             points = to_canonical(points, names)
-        object.__setattr__(self, "points", _sanitised(points))
+        object.__setattr__(self, "points", points)
         object.__setattr__(self, "joint_names", CANONICAL_JOINTS)
         object.__setattr__(self, "frame_index", frame_index)
         object.__setattr__(self, "cleaned", bool(self.cleaned))
