@@ -42,7 +42,7 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_common_options(parser: argparse.ArgumentParser) -> None:
-    """--debug and --quiet on every subcommand (and theirs), after the subcommand's name."""
+    """--debug and --quiet on every subcommand, nested ones too (given after its name)."""
     for action in parser._actions:  # argparse keeps its subparsers only there
         if isinstance(action, argparse._SubParsersAction):
             for subparser in action.choices.values():
