@@ -149,12 +149,21 @@ def inject(skeleton: SkeletonSequence, side: str, joint: str, frames: tuple[int,
     return None
 
 
-def run_faults() -> dict:
+def _plain(value):
+    return value.item() if hasattr(value, "item") else str(value)
+
+
+def _cells(correction) -> list[tuple]:
+    return [(c.channel, c.phase, c.mean_z, c.rms_z, c.mean_deviation)
+            for c in correction.assessment.cells]
+
+
+def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
     labels, groups, skeletons, paths = strokes7()
     libraries = held_out_libraries(labels, groups, skeletons, paths)
     cases, skipped = [], 0
     for k, (label, group, skeleton) in enumerate(zip(labels, groups, skeletons)):
-        if k % FAULT_STROKE_STRIDE:
+        if k % stride:
             continue
         library = libraries[group]
         clean_run, _ = score(skeleton, label, library)
@@ -174,6 +183,7 @@ def run_faults() -> dict:
                 frames = (max(frames[0], 0), min(frames[1], skeleton.n_frames))
                 for direction in (1.0, -1.0):
                     scores, top = [clean_run.assessment.score], {}
+                    cells = {0: _cells(clean_run)}
                     for size in FAULT_SIZES_DEG[1:]:
                         faulted = inject(skeleton, side, joint, frames, size, direction)
                         if faulted is None:
@@ -182,6 +192,7 @@ def run_faults() -> dict:
                         if not result.scored:
                             break
                         scores.append(result.assessment.score)
+                        cells[size] = _cells(result)
                         advice = result.assessment.advice
                         first = advice[0] if advice else None
                         top[size] = (first is not None and first.channel == channel
@@ -197,7 +208,11 @@ def run_faults() -> dict:
                     cases.append({"label": label, "joint": joint, "phase": phase,
                                   "direction": direction, "scores": scores,
                                   "spearman": None if np.isnan(rho) else float(rho),
-                                  "top": {str(k): v for k, v in top.items()}})
+                                  "top": {str(k): v for k, v in top.items()},
+                                  "channel": channel, "sign": direction * flex_sign,
+                                  "cells": cells})
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "correction_fault_cases.json").write_text(json.dumps(cases, default=_plain))
     out: dict = {"cases": len(cases), "skipped_cases": skipped}
     for size in FAULT_SIZES_DEG[1:]:
         named = [c["top"][str(size)][0] for c in cases]
@@ -284,11 +299,14 @@ def run_invariance() -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["experts", "faults", "amateurs", "invariance", "speed"])
+    parser.add_argument("--stride", type=int, default=FAULT_STROKE_STRIDE,
+                        help="faults: every STRIDE-th stroke (default 3)")
     args = parser.parse_args()
     if not DATA.exists():
         sys.exit(f"needs the real data in {DATA}")
-    result = {"experts": run_experts, "faults": run_faults, "amateurs": run_amateurs,
-              "invariance": run_invariance, "speed": run_speed}[args.what]()
+    runs = {"experts": run_experts, "faults": lambda: run_faults(args.stride),
+            "amateurs": run_amateurs, "invariance": run_invariance, "speed": run_speed}
+    result = runs[args.what]()
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"correction_{args.what}.json").write_text(json.dumps(result, indent=2))
 

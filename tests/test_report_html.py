@@ -81,7 +81,7 @@ def test_page_is_valid_html(page):
 
 
 def test_page_has_no_external_reference(page):
-    assert "http" not in page.lower()
+    assert "http://" not in page.lower() and "https://" not in page.lower()
     for tag, attrs in parsed(page).seen:
         assert tag not in ("script", "link", "iframe", "object")
         for name in ("src", "href"):

@@ -139,7 +139,7 @@ class ReferenceLibrary:
                                                     "after_s": AFTER_S},
                 "card": self.card,
                 "references": {k: r.to_json_dict() for k, r in sorted(self.references.items())}}
-        write_atomic(path, json.dumps(data, indent=1))
+        write_atomic(path, json.dumps(data, separators=(",", ":")))
         return Path(path)
 
     @classmethod
