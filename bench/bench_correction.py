@@ -341,7 +341,86 @@ def run_amateurs() -> dict:
               f"({len(scores)} clips) vs held-out experts {experts[label]['median']}")
     for r in rows:
         print(f"    {r['clip']}: {r['score']} {r['reason']} {r['top_advice']}")
+    out["kinect_auc"] = kinect_auc()
     return out
+
+
+# THETIS Kinect skeletons: 225 values = 5 key postures x 15 joints x (x, y, z). The joint order
+# is not documented; it was read from the data (mean positions and the most rigid joint pairs):
+KINECT_JOINTS = {"head": 0, "l_elbow": 1, "l_foot": 2, "l_hand": 3, "l_hip": 4, "l_knee": 5,
+                 "l_shoulder": 6, "neck": 7, "r_elbow": 8, "r_foot": 9, "r_hand": 10, "r_hip": 11,
+                 "r_knee": 12, "r_shoulder": 13, "torso": 14}
+
+
+def kinect_angles(values: np.ndarray) -> np.ndarray:
+    """(n, 5, 9) 3D angles (deg) at the key postures: elbow, knee, shoulder, hip of the hitting
+    side (the hand that travels more across the postures), then of the other side, then the
+    trunk's inclination from the vertical."""
+    joints = values.reshape(len(values), 5, 15, 3)
+
+    def at(name: str) -> np.ndarray:
+        return joints[:, :, KINECT_JOINTS[name]]
+
+    def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        cos = (u * v).sum(-1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+    down = at("torso") - at("neck")
+    sides = {}
+    for side in ("l", "r"):
+        def j(name: str, side: str = side) -> np.ndarray:
+            return at(f"{side}_{name}")
+        sides[side] = [180 - between(j("hand") - j("elbow"), j("shoulder") - j("elbow")),
+                       180 - between(j("foot") - j("knee"), j("hip") - j("knee")),
+                       between(j("elbow") - j("shoulder"), down),
+                       between(j("knee") - j("hip"), down)]
+    travel = {side: np.linalg.norm(np.diff(at(f"{side}_hand"), axis=1), axis=-1).sum(1)
+              for side in ("l", "r")}
+    right = travel["r"] >= travel["l"]
+    hitting = [np.where(right[:, None], r, l) for r, l in zip(sides["r"], sides["l"])]
+    other = [np.where(right[:, None], l, r) for r, l in zip(sides["r"], sides["l"])]
+    trunk = between(at("neck") - at("torso"), np.array([0.0, 1.0, 0.0]))
+    return np.stack(hitting + other + [trunk], axis=-1)
+
+
+def kinect_auc() -> dict:
+    """Amateurs vs experts on the Kinect key postures: our deviation formula (whole-stroke
+    offsets and local deviations in expert spreads, RMS with the score's tolerance) and the plain
+    median/MAD baseline, each sequence against its class's experts without itself."""
+    from scipy.io import loadmat
+    from sklearn.metrics import roc_auc_score
+
+    from tennis_coach.correction.reference import SPREAD_FLOOR_DEG, spreads
+    from tennis_coach.correction.scoring import POWER, TOLERANCE_Z
+
+    folder = DATA / "thetis_skeleton_features"
+    sets = [loadmat(folder / f"Normal_{kind}_Files.mat") for kind in ("Amateurs", "Experts")]
+    angles = np.concatenate([kinect_angles(m["Input_Activities"]) for m in sets])
+    labels = np.concatenate([m["Input_Labels"].ravel() for m in sets])
+    expert = np.concatenate([np.zeros(len(sets[0]["Input_Labels"])),
+                             np.ones(len(sets[1]["Input_Labels"]))]).astype(bool)
+    ours, plain = np.zeros(len(angles)), np.zeros(len(angles))
+    for i in range(len(angles)):
+        others = (labels == labels[i]) & expert
+        others[i] = False
+        experts = angles[others]
+        median = np.median(experts, axis=0)
+        local_spread, offset_spread = spreads(experts - median)
+        deviation = angles[i] - median
+        offset = np.median(deviation, axis=0)
+        z = np.concatenate([np.abs(offset / offset_spread),
+                            np.abs((deviation - offset) / local_spread).ravel()])
+        ours[i] = np.mean(z ** POWER) ** (1 / POWER)
+        mad = np.maximum(1.4826 * np.median(np.abs(experts - median), axis=0), 1e-6)
+        plain[i] = np.mean(np.abs(deviation / mad))
+    result = {"ours": round(float(roc_auc_score(~expert, ours)), 3),
+              "plain_median_mad": round(float(roc_auc_score(~expert, plain)), 3),
+              "tolerance_z": TOLERANCE_Z, "spread_floor_deg": SPREAD_FLOOR_DEG,
+              "n_amateurs": int((~expert).sum()), "n_experts": int(expert.sum())}
+    print(f"  Kinect key postures, amateurs vs experts AUC: our formula {result['ours']}, plain "
+          f"median/MAD {result['plain_median_mad']} ({result['n_amateurs']} amateur and "
+          f"{result['n_experts']} expert sequences, each against its class's other experts)")
+    return result
 
 
 if __name__ == "__main__":

@@ -265,15 +265,7 @@ def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassRefer
         stack = np.stack([warp(w.angle_deg, m) for w, m in zip(windows, mappings)])
         template = _nanmedian(stack)
     count = np.isfinite(stack).sum(axis=0)
-    offsets = _nanmedian(np.swapaxes(stack - template, 0, 1))  # (K, C) whole-stroke offsets
-    offset_spread = 1.4826 * _nanmedian(np.abs(offsets - _nanmedian(offsets)))
-    offset_spread = np.maximum(np.nan_to_num(offset_spread, nan=SPREAD_FLOOR_DEG),
-                               SPREAD_FLOOR_DEG)
-    local = stack - template - np.nan_to_num(offsets)[:, None, :]
-    spread = 1.4826 * _nanmedian(np.abs(local - _nanmedian(local)))
-    spread = gaussian_filter1d(np.nan_to_num(spread, nan=SPREAD_FLOOR_DEG), 1.0, axis=0,
-                               mode="nearest")
-    spread = np.maximum(spread, SPREAD_FLOOR_DEG)
+    spread, offset_spread = spreads(stack - template)
     known = count >= min(MIN_EXPERTS, len(windows))
     template = np.where(known, template, np.nan)
     spread = np.where(known, spread, np.nan)
@@ -285,6 +277,24 @@ def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassRefer
             starts[phase] = round(float(np.median(mapped)), 4)
     return ClassReference(label, template, spread, count, starts, offset_spread,
                           tuple(w.source for w in windows))
+
+
+def spreads(deviations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local (N, C) and whole-stroke offset (C,) spreads of experts' (K, N, C) deviations.
+
+    Each expert's offset is the median of his deviation over the stroke; the local deviation
+    is what is left. Both spreads are 1.4826 x the median absolute deviation across experts, at
+    least `SPREAD_FLOOR_DEG`; the local one is lightly smoothed over time.
+    """
+    offsets = _nanmedian(np.swapaxes(deviations, 0, 1))  # (K, C)
+    offset_spread = 1.4826 * _nanmedian(np.abs(offsets - _nanmedian(offsets)))
+    offset_spread = np.maximum(np.nan_to_num(offset_spread, nan=SPREAD_FLOOR_DEG),
+                               SPREAD_FLOOR_DEG)
+    local = deviations - np.nan_to_num(offsets)[:, None, :]
+    spread = 1.4826 * _nanmedian(np.abs(local - _nanmedian(local)))
+    spread = gaussian_filter1d(np.nan_to_num(spread, nan=SPREAD_FLOOR_DEG), 1.0, axis=0,
+                               mode="nearest")
+    return np.maximum(spread, SPREAD_FLOOR_DEG), offset_spread
 
 
 def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] | None = None
