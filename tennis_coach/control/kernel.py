@@ -16,7 +16,8 @@ numpy's sin and cos agree with the C library's (they do on the development machi
 Layout: the state of one trajectory is a (10,) array [th1, th2, th1', th2', z1, z2, dth1, dth2,
 dth1', dth2']; the batch is (batch, 10). Per-trajectory constants come as the NamedTuples below
 whose fields are arrays of shape (batch,) or (batch, 2) (`simulate.py` builds them); the kernel
-reads one trajectory's row into the same NamedTuple of floats. Input samples (reference, human,
+reads one trajectory's row into the same NamedTuple of floats (`integrate_parallel`, which
+prange cannot give NamedTuples of arrays, reads them from one plain matrix). Input samples (reference, human,
 interaction torque) are given on the half-step grid t_n, t_n + h/2, t_n + h, ... as arrays of
 shape (2 steps + 1, batch or 1, 2); an absent input has shape (0, 1, 2).
 """
@@ -391,18 +392,68 @@ def integrate(states: np.ndarray, first_step: int, stop_step: int, final: bool,
     step that made it so in `diverged_step` (batch,) and is not integrated further."""
     for b in range(states.shape[0]):
         if diverged_step[b] < 0:
+            diverged_step[b] = _integrate_one(
+                states[b], b, first_step, stop_step, final, inputs, _chain_of(tables.plant, b),
+                _chain_of(tables.nominal, b), _gains_of(tables.gains, b),
+                _load_of(tables.load, b), _compliance_of(tables.compliance, b), options,
+                outputs)
+
+
+# Columns of `table_matrix`: plant and nominal Chain (5 each), Gains (2 + 2 + 3 + 1 + 2 + 1),
+# Load (3 x 2), Compliance (6 x 2).
+TABLE_COLUMNS = 5 + 5 + 11 + 6 + 12
+
+
+def table_matrix(tables: Tables) -> np.ndarray:
+    """The per-trajectory constants as one (batch, TABLE_COLUMNS) float64 array, in the order
+    `_row_tables` reads them back: the plain-array form `integrate_parallel` takes."""
+    columns = [np.asarray(a, dtype=np.float64).reshape(a.shape[0], -1)
+               for group in tables for a in group]
+    return np.ascontiguousarray(np.concatenate(columns, axis=1))
+
+
+@numba.njit(**JIT)
+def _row_tables(table: np.ndarray, b: int) -> tuple[Chain, Chain, Gains, Load, Compliance]:
+    """One trajectory's constants from row `b` of `table_matrix`."""
+    r = table[b]
+    plant = Chain(r[0], r[1], r[2], r[3], r[4])
+    nominal = Chain(r[5], r[6], r[7], r[8], r[9])
+    gains = Gains((r[10], r[11]), (r[12], r[13]), (r[14], r[15], r[16]), r[17], (r[18], r[19]),
+                  r[20])
+    load = Load((r[21], r[22]), (r[23], r[24]), (r[25], r[26]))
+    compliance = Compliance((r[27], r[28]), (r[29], r[30]), (r[31], r[32]), (r[33], r[34]),
+                            (r[35], r[36]), (r[37], r[38]))
+    return plant, nominal, gains, load, compliance
+
+
+@numba.njit(parallel=True, **JIT)
+def integrate_parallel(states: np.ndarray, first_step: int, stop_step: int, final: bool,
+                       reference_angle: np.ndarray, reference_velocity: np.ndarray,
+                       reference_acceleration: np.ndarray, human_angle: np.ndarray,
+                       human_velocity: np.ndarray, interaction: np.ndarray, table: np.ndarray,
+                       options: Options, outputs: np.ndarray, diverged_step: np.ndarray) -> None:
+    """`integrate` with the trajectories spread over numba's threads (`numba.set_num_threads`).
+
+    prange refuses NamedTuples of arrays as arguments, so this takes the `Inputs` fields as
+    plain arrays and the `Tables` as `table_matrix(tables)`; each trajectory runs the same
+    `_integrate_one` as in `integrate` on the same floats, so the results are bit-identical."""
+    inputs = Inputs(reference_angle, reference_velocity, reference_acceleration, human_angle,
+                    human_velocity, interaction)
+    for i in numba.prange(states.shape[0]):
+        b = np.int64(i)  # a signed index (prange's is unsigned; `_sample` mixes it with 0)
+        if diverged_step[b] < 0:
+            plant, nominal, gains, load, compliance = _row_tables(table, b)
             diverged_step[b] = _integrate_one(states[b], b, first_step, stop_step, final,
-                                              inputs, tables, options, outputs)
+                                              inputs, plant, nominal, gains, load, compliance,
+                                              options, outputs)
 
 
 @numba.njit(**JIT)
 def _integrate_one(state: np.ndarray, b: int, first_step: int, stop_step: int, final: bool,
-                   inputs: Inputs, tables: Tables, options: Options, outputs: np.ndarray) -> int:
-    """`integrate` for trajectory `b`, in place on its `state` (10,); returns the number of the
-    step after which the state is no longer finite, or -1."""
-    plant, nominal = _chain_of(tables.plant, b), _chain_of(tables.nominal, b)
-    gains, load = _gains_of(tables.gains, b), _load_of(tables.load, b)
-    compliance = _compliance_of(tables.compliance, b)
+                   inputs: Inputs, plant: Chain, nominal: Chain, gains: Gains, load: Load,
+                   compliance: Compliance, options: Options, outputs: np.ndarray) -> int:
+    """`integrate` for trajectory `b` with its constants, in place on its `state` (10,);
+    returns the number of the step after which the state is no longer finite, or -1."""
     half, step_s = 0.5 * options.step_s, options.step_s
     x, stage = state.copy(), np.empty(STATE_SIZE)
     slopes, signals = np.empty((4, STATE_SIZE)), np.empty((len(SIGNALS), 2))

@@ -70,11 +70,14 @@ class TrackingModel:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Duration, fixed RK4 step and how often outputs are kept (every `record_every` steps)."""
+    """Duration, fixed RK4 step and how often outputs are kept (every `record_every` steps);
+    `parallel` spreads the batch over numba's threads (`kernel.integrate_parallel`, same
+    results), for a disturbance the kernel computes itself."""
 
     duration_s: float = 10.0
     step_s: float = 0.001
     record_every: int = 1
+    parallel: bool = False
 
     def __post_init__(self) -> None:
         if not (self.step_s > 0 and self.duration_s >= self.step_s):
@@ -161,7 +164,7 @@ def simulate(model: TrackingModel, reference: TrajectoryLike, *,
     tables, options = _tables(model, n_batch), _options(model, settings)
     chunk = _chunk_steps(start)
     if _in_kernel(model.disturbance):
-        _integrate(state, inputs, chunk, tables, options, n_steps, outputs)
+        _integrate(state, inputs, chunk, tables, options, n_steps, outputs, settings.parallel)
     else:
         _integrate_callable(model.disturbance, state, inputs, chunk, tables, options, n_steps,
                             outputs)
@@ -173,14 +176,22 @@ def simulate(model: TrackingModel, reference: TrajectoryLike, *,
 
 
 def _integrate(state: np.ndarray, inputs: _Inputs, chunk: int, tables: kernel.Tables,
-               options: kernel.Options, n_steps: int, outputs: np.ndarray) -> None:
-    """All steps in the kernel, one call per chunk of steps (whose inputs are sampled first)."""
+               options: kernel.Options, n_steps: int, outputs: np.ndarray,
+               parallel: bool = False) -> None:
+    """All steps in the kernel, one call per chunk of steps (whose inputs are sampled first);
+    with `parallel`, the batch is spread over numba's threads."""
     diverged = np.full(state.shape[0], -1, dtype=np.int64)
+    table = kernel.table_matrix(tables) if parallel else None
     first = 0
     while True:
         stop = min(first + chunk, n_steps)
-        kernel.integrate(state, first, stop, stop == n_steps, inputs.sample(first, stop), tables,
-                         options, outputs, diverged)
+        samples = inputs.sample(first, stop)
+        if parallel:
+            kernel.integrate_parallel(state, first, stop, stop == n_steps, *samples, table,
+                                      options, outputs, diverged)
+        else:
+            kernel.integrate(state, first, stop, stop == n_steps, samples, tables, options,
+                             outputs, diverged)
         if np.any(diverged >= 0):
             raise _diverged(diverged[diverged >= 0].min() * options.step_s)
         if stop == n_steps:
