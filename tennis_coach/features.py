@@ -35,7 +35,7 @@ the classifier is trained on both and averages its probabilities over both
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -221,11 +221,15 @@ def stroke_channels(sequence: SkeletonSequence, handedness: str = "auto",
 
 
 def pair_matrix(sequences: Iterable[SkeletonSequence], config: FeatureConfig = FeatureConfig(),
-                progress: bool = False) -> np.ndarray:
-    """(n, 2, F) `mirror_pair` features of many strokes."""
+                progress: bool = False, contacts: Sequence[int | None] | None = None
+                ) -> np.ndarray:
+    """(n, 2, F) `mirror_pair` features of many strokes (contacts: frame positions, default
+    the wrist's peak speed)."""
     sequences = list(sequences)
-    rows = [mirror_pair(seq, config=config)
-            for seq in tqdm(sequences, desc="features", disable=not progress)]
+    contacts = [None] * len(sequences) if contacts is None else list(contacts)
+    rows = [mirror_pair(seq, contact, config=config)
+            for seq, contact in tqdm(list(zip(sequences, contacts)), desc="features",
+                                     disable=not progress)]
     return np.stack(rows) if rows else np.empty((0, 2, len(feature_names(config))))
 
 

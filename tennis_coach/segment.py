@@ -3,10 +3,15 @@
 A stroke is a burst of the hitting wrist's speed relative to the pelvis (torso lengths per
 second, so the thresholds do not depend on the player's size in the image). On the cleaned,
 right-handed sequence:
-- the speed is smoothed (Gaussian, `smooth_s`); each peak at least `min_peak_speed` high, at
-  least `min_prominence` x its height prominent, and `min_separation_s` from a higher peak is a
-  stroke; its frame is the *contact* (in 2D the wrist's peak speed lands at or just after the
-  ball, and at the racket's fastest point for a shadow swing);
+- the speed is smoothed (Gaussian, `smooth_s`); when the hitting wrist is seen (confidence at
+  least `min_confidence`) in under `min_seen_fraction` of the frames, the other wrist's speed is
+  used (a wrist hidden behind the body, or a two-handed backhand read as the other hand);
+- thresholds adapt to the clip: a peak is a stroke when it is at least `min_peak_speed` high (an
+  absolute floor, low enough for a slow volley), at least `min_prominence` x its height
+  prominent, at least `min_relative_height` x the highest stroke within `relative_window_s` of it
+  (a ready-position bounce, a toss or a second bump of the same swing is not a stroke), and
+  `min_separation_s` from a higher stroke; its frame is the *contact* (in 2D the wrist's peak
+  speed lands at or just after the ball, and at the racket's fastest point for a shadow swing);
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
 - phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
@@ -38,10 +43,13 @@ class SegmentConfig:
     """Thresholds of the segmenter (seconds of real time)."""
 
     smooth_s: float = 0.05
-    min_confidence: float = 0.5  # wrist positions less sure than this are interpolated over
-    min_peak_speed: float = 4.0  # torso lengths per s
-    min_prominence: float = 0.5  # fraction of the peak's own height
-    min_separation_s: float = 1.0
+    min_confidence: float = 0.3  # wrist positions less sure than this are interpolated over
+    min_seen_fraction: float = 0.5  # hitting wrist seen in fewer frames: use the other wrist
+    min_peak_speed: float = 1.0  # torso lengths per s
+    min_prominence: float = 0.3  # fraction of the peak's own height
+    min_relative_height: float = 0.7  # of the highest stroke within relative_window_s
+    relative_window_s: float = 2.5
+    min_separation_s: float = 1.2
     rest_fraction: float = 0.2
     ready_s: float = 0.3
     max_half_span_s: float = 1.5  # a stroke reaches at most this far either side of contact
@@ -94,7 +102,7 @@ def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig
     """Strokes of a sequence already cleaned and made right-handed (`features.prepare`)."""
     speed = smoothed_speed(prepared, config)
     contacts = [int(c) for c in contact_frames(speed, prepared.fps, config)]
-    wrist = body_frame(prepared)[:, JOINT_INDEX["right_wrist"]]
+    wrist = body_frame(prepared)[:, JOINT_INDEX[tracked_wrist(prepared, config)]]
     strokes = []
     for k, contact in enumerate(contacts):
         lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
@@ -107,13 +115,23 @@ def stroke_at(prepared: SkeletonSequence, contact: int,
               config: SegmentConfig = SegmentConfig()) -> Stroke:
     """The stroke around a known contact frame position (e.g. in a one-stroke clip)."""
     speed = smoothed_speed(prepared, config)
-    wrist = body_frame(prepared)[:, JOINT_INDEX["right_wrist"]]
+    wrist = body_frame(prepared)[:, JOINT_INDEX[tracked_wrist(prepared, config)]]
     return _stroke(speed, wrist, contact, 0, len(speed) - 1, prepared.fps, config)
+
+
+def tracked_wrist(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()) -> str:
+    """`right_wrist` (the hitting wrist), or `left_wrist` when the hitting one is rarely seen."""
+    seen = {name: float((prepared.confidence[:, JOINT_INDEX[name]] >= config.min_confidence)
+                        .mean()) if prepared.n_frames else 0.0
+            for name in ("right_wrist", "left_wrist")}
+    hidden = seen["right_wrist"] < config.min_seen_fraction
+    return "left_wrist" if hidden and seen["left_wrist"] > seen["right_wrist"] else "right_wrist"
 
 
 def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
                    ) -> np.ndarray:
-    """(T,) hitting wrist speed in torso lengths per second, gaps filled, smoothed.
+    """(T,) hitting (`tracked_wrist`) wrist speed in torso lengths per second, gaps filled,
+    smoothed.
 
     Wrist positions below `min_confidence` are interpolated over; the path then goes through a
     running median `2 * smooth_s` long, which removes pose glitches of a few frames (in slow
@@ -121,7 +139,7 @@ def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentCo
     speed is then Gaussian-smoothed (`smooth_s`).
     """
     fps = prepared.fps
-    wrist_index = JOINT_INDEX["right_wrist"]
+    wrist_index = JOINT_INDEX[tracked_wrist(prepared, config)]
     wrist = body_frame(prepared)[:, wrist_index]
     wrist[prepared.confidence[:, wrist_index] < config.min_confidence] = np.nan
     wrist = pd.DataFrame(wrist).interpolate(limit_direction="both").fillna(0.0).to_numpy()
@@ -134,18 +152,22 @@ def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentCo
 
 
 def contact_frames(speed: np.ndarray, fps: float, config: SegmentConfig) -> np.ndarray:
-    """Frame positions of the speed peaks that count as strokes.
+    """Frame positions of the speed peaks that count as strokes (see the module docstring).
 
-    Peaks are first filtered by height and relative prominence, then, highest first, each one
-    suppresses the lower ones within `min_separation_s`.
+    Peaks are first filtered by height and relative prominence; then, highest first, each one
+    is kept unless a kept one within `relative_window_s` is more than 1 / `min_relative_height`
+    times higher or one is within `min_separation_s`.
     """
     peaks, _ = find_peaks(speed, height=config.min_peak_speed)
     if not len(peaks):
         return peaks
     peaks = peaks[peak_prominences(speed, peaks)[0] >= config.min_prominence * speed[peaks]]
-    separation = config.min_separation_s * fps
+    separation, window = config.min_separation_s * fps, config.relative_window_s * fps
     kept: list[int] = []
     for peak in peaks[np.argsort(-speed[peaks], kind="stable")]:
+        near = [speed[other] for other in kept if abs(peak - other) < window]
+        if near and speed[peak] < config.min_relative_height * max(near):
+            continue
         if all(abs(peak - other) >= separation for other in kept):
             kept.append(int(peak))
     return np.array(sorted(kept), dtype=int)

@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.errors import InputError, warn
-from tennis_coach.features import FeatureConfig, pair_matrix
+from tennis_coach.features import FeatureConfig, contact_frame, pair_matrix, prepare
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
@@ -450,7 +450,8 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     if len(set(dataset.labels)) < 2:
         raise InputError(data, "fewer than 2 classes left with a readable clip")
     _check_class_sizes(dataset, options.n_blocks)
-    X = pair_matrix(skeletons, options.feature_config, progress)
+    X = pair_matrix(skeletons, options.feature_config, progress,
+                    stroke_contacts(skeletons, options.feature_config))
     groups = block_groups(dataset.labels, dataset.clip_numbers, options.n_blocks)
     cv = grouped_cv(options.estimator(), X, dataset.labels, groups, progress)
     started = time.perf_counter()
@@ -463,6 +464,21 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     model.save(Path(model_path))
     write_model_card(Path(model_path), card, cv.confusion())
     return card
+
+
+def stroke_contacts(skeletons: Sequence[SkeletonSequence],
+                    config: FeatureConfig = FeatureConfig()) -> list[int]:
+    """The contact of each one-stroke clip as `analyze` finds it (the segmenter's most prominent
+    stroke, else the wrist's peak speed), so the model learns the windows it will be given."""
+    from tennis_coach.segment import strokes_in
+
+    contacts = []
+    for skeleton in skeletons:
+        prepared = prepare(skeleton, "auto", config)
+        strokes = strokes_in(prepared)
+        contacts.append(max(strokes, key=lambda s: s.peak_speed).contact if strokes
+                        else contact_frame(prepared, config))
+    return contacts
 
 
 def _check_class_sizes(dataset: StrokeDataset, n_blocks: int) -> None:

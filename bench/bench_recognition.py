@@ -1,0 +1,137 @@
+"""Stroke recognition through the path a user runs (issue 9), on strokes7 block 5-fold CV.
+
+    python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
+    python bench/bench_recognition.py segment   # stroke counts: strokes7, serves, rallies
+
+`cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
+`tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
+path (clean, hitting side, segmentation, features of each stroke's window, classifier): a clip
+with no stroke found counts as wrong; with several, the most confident stroke counts. The same
+model is also given the true one-stroke window (contact at the wrist's peak speed over the clip,
+as in training), which separates segmentation from classification errors. The segmentation
+thresholds were tuned on these same 140 clips (there is no other labelled one-stroke set):
+say so when quoting the counts. Results in bench/results/recognition_<what>.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _shared import require_shared_data, save_results  # noqa: E402
+
+from tennis_coach.analysis import _classify  # noqa: E402
+from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
+                                            stroke_contacts,
+                                            block_groups, discover, load_skeletons)
+from tennis_coach.features import pair_matrix  # noqa: E402
+from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
+from tennis_coach.pipeline import extract_skeleton  # noqa: E402
+from tennis_coach.segment import strokes_in  # noqa: E402
+
+CACHE = Path(".cache")
+OPTIONS = TrainingOptions()
+
+
+def strokes7():
+    dataset, skeletons, _ = load_skeletons(discover(require_shared_data() / "strokes7"), CACHE,
+                                           progress=False)
+    groups = block_groups(np.array(dataset.labels), np.array(dataset.clip_numbers), 5)
+    return skeletons, np.array(dataset.labels), groups, [str(p) for p in dataset.paths]
+
+
+def analyze_path(skeleton, model: StrokeModel) -> tuple[str | None, float, int]:
+    """(label of the most confident stroke or None, its probability, strokes found)."""
+    cleaned, _ = clean(skeleton, model.feature_config.kinematics)
+    prepared, _ = to_right_handed(cleaned, "auto")
+    strokes = strokes_in(prepared)
+    results = [_classify(skeleton, stroke, k, model) for k, stroke in enumerate(strokes)]
+    if not results:
+        return None, 0.0, 0
+    best = max(results, key=lambda r: r.probability)
+    return best.label, best.probability, len(results)
+
+
+def scores(truth: np.ndarray, predicted: list) -> dict:
+    predicted = np.array([p if p is not None else "none" for p in predicted])
+    family = np.vectorize(STROKE_FAMILIES.get)
+    recall = {c: round(float((predicted[truth == c] == c).mean()), 3) for c in np.unique(truth)}
+    return {"accuracy": round(float((predicted == truth).mean()), 3),
+            "family_accuracy": round(float((family(predicted, "none") == family(truth)).mean()), 3),
+            "recall": recall}
+
+
+def cmd_cv() -> dict:
+    skeletons, labels, groups, paths = strokes7()
+    X = pair_matrix(skeletons, OPTIONS.feature_config,
+                    contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
+    user, window, confidence, counts = [None] * len(labels), [None] * len(labels), [0.0] * len(labels), [0] * len(labels)
+    for block in np.unique(groups):
+        train = groups != block
+        estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])
+        model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
+        for i in np.flatnonzero(~train):
+            user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model)
+            window[i] = model.classes[int(np.argmax(model.predict_proba(X[i])))]
+        print(f"  block {block}: done", flush=True)
+    out = {"analyze_path": scores(labels, user), "true_window": scores(labels, window),
+           "no_stroke_found": int(sum(c == 0 for c in counts)),
+           "several_strokes": int(sum(c > 1 for c in counts))}
+    right = np.array([u == t for u, t in zip(user, labels)])
+    conf = np.array(confidence)
+    out["median_top_probability"] = {"right": round(float(np.median(conf[right])), 3),
+                                     "wrong": round(float(np.median(conf[~right & (conf > 0)])), 3)}
+    out["confusion_analyze_path"] = pd.crosstab(pd.Series(labels, name="true"),
+                                                pd.Series([u or "none" for u in user],
+                                                          name="predicted")).to_dict()
+    for name in ("analyze_path", "true_window"):
+        s = out[name]
+        print(f"  {name}: 7 classes {s['accuracy']:.3f}, 5 families {s['family_accuracy']:.3f}; "
+              "recall " + ", ".join(f"{c} {r:.2f}" for c, r in s["recall"].items()))
+    print(f"  no stroke found in {out['no_stroke_found']} clips, several in "
+          f"{out['several_strokes']}; median top probability right "
+          f"{out['median_top_probability']['right']} vs wrong {out['median_top_probability']['wrong']}")
+    return out
+
+
+def cmd_segment() -> dict:
+    skeletons, labels, groups, paths = strokes7()
+    counts = np.array([len(strokes_in(to_right_handed(clean(s)[0])[0])) for s in skeletons])
+    out = {"strokes7_exactly_one": round(float((counts == 1).mean()), 3),
+           "strokes7_none": int((counts == 0).sum()), "strokes7_several": int((counts > 1).sum()),
+           "strokes7_exactly_one_by_class": {c: round(float((counts[labels == c] == 1).mean()), 3)
+                                             for c in np.unique(labels)},
+           "serves": {}}
+    print(f"  strokes7: exactly one stroke in {out['strokes7_exactly_one']:.1%} "
+          f"({out['strokes7_none']} none, {out['strokes7_several']} several); by class "
+          + ", ".join(f"{c} {v:.2f}" for c, v in out["strokes7_exactly_one_by_class"].items()))
+    for clip in sorted((require_shared_data() / "serves").glob("*.mp4")):
+        cache = CACHE / "serves" / f"{clip.stem}.json"
+        if cache.exists():
+            from tennis_coach.pose.sequence import load_keypoints
+            skeleton = load_keypoints(cache)
+        else:
+            skeleton = extract_skeleton(clip).skeleton
+            skeleton.save(cache)
+        found = strokes_in(to_right_handed(clean(skeleton)[0])[0])
+        out["serves"][clip.name] = len(found)
+    right = sum(n == 1 for n in out["serves"].values())
+    print(f"  serves: one stroke in {right} of {len(out['serves'])} clips: {out['serves']}")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=["cv", "segment"])
+    args = parser.parse_args()
+    result = {"cv": cmd_cv, "segment": cmd_segment}[args.what]()
+    save_results(f"recognition_{args.what}", result)
+
+
+if __name__ == "__main__":
+    main()
