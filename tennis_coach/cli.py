@@ -123,6 +123,30 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--video", action="store_true",
                          help="also write <clip>.annotated.mp4 with the target posture drawn")
 
+    evaluate = sub.add_parser(
+        "evaluate", help="every clip of a class: Table 1, Table 2, class report (on Dask)")
+    evaluate.add_argument("roster", type=Path,
+                          help="roster CSV (student, clip, session[, stroke, handedness, "
+                               "slow_motion, body_mass_kg]) or a folder of student folders")
+    evaluate.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
+    evaluate.add_argument("--workers", type=int, default=None,
+                          help="local worker processes (default: one per core)")
+    evaluate.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                          help="submit to this Dask scheduler instead of a local cluster")
+    evaluate.add_argument("--model", type=Path, default=None,
+                          help="stroke model file (default: the shipped strokes7 model)")
+    evaluate.add_argument("--reference", type=Path, default=None,
+                          help="expert reference library (default: the shipped strokes7 experts)")
+    evaluate.add_argument("--config", type=Path, default=None,
+                          help="TOML file overriding defaults")
+    evaluate.add_argument("--mode", choices=["passive", "active"], default=None,
+                          help="tracking-model mode of the target (default passive)")
+    evaluate.add_argument("--body-mass-kg", type=float, default=None,
+                          help="body mass of students without one in the roster (default 70)")
+    evaluate.add_argument("--missing-ok", action="store_true",
+                          help="a missing clip gets its row with the reason instead of "
+                               "refusing the roster")
+
     reference = sub.add_parser("reference", help="expert reference libraries")
     reference_sub = reference.add_subparsers(dest="reference_command", required=True)
     build = reference_sub.add_parser(
@@ -199,6 +223,16 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
                         report=args.report, video=args.video, stroke_class=args.stroke)
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> None:
+    from tennis_coach.evaluation import evaluate
+
+    result = evaluate(args.roster, args.outdir, workers=args.workers, scheduler=args.scheduler,
+                      model=args.model, reference=args.reference, config=args.config,
+                      mode=args.mode, body_mass_kg=args.body_mass_kg,
+                      missing_ok=args.missing_ok, progress=not args.quiet)
+    print(result.describe())
+
+
 def _cmd_reference(args: argparse.Namespace) -> None:
     from tennis_coach.correction.build import run_build_command
 
@@ -207,7 +241,8 @@ def _cmd_reference(args: argparse.Namespace) -> None:
 
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
-            "train": _cmd_train, "analyze": _cmd_analyze, "reference": _cmd_reference}
+            "train": _cmd_train, "analyze": _cmd_analyze, "evaluate": _cmd_evaluate,
+            "reference": _cmd_reference}
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

@@ -178,11 +178,22 @@ class CropTracker:
         return x0, y0, int(min(x0 + side, width)), int(min(y0 + side, height))
 
 
+def new_pose_model(min_detection_confidence: float) -> Any:
+    """A freshly loaded BlazePose (a context manager that closes it)."""
+    from tennis_coach.pose.mediapipe_backend import BlazePose
+
+    return BlazePose(min_detection_confidence)
+
+
+# What `extract_skeleton` takes its pose model from: a callable of the detection confidence
+# giving a context manager. A batch worker sets it to reuse the model it loaded once
+# (`tennis_coach.evaluation.worker`).
+pose_model = new_pose_model
+
+
 def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                      progress: bool = False) -> PoseRun:
     """Run foreground extraction and BlazePose over a clip; InputError if no person is found."""
-    from tennis_coach.pose.mediapipe_backend import BlazePose
-
     info = probe(path)
     check_cutoff(options, info.fps * options.slow_motion, path)
     if info.n_frames and options.start_frame >= info.n_frames:
@@ -192,7 +203,7 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                                   options.max_side_px))
     first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
     # (BlazePose is created after: its graph threads log on start-up until its first frame)
-    with BlazePose(options.min_detection_confidence) as pose:
+    with pose_model(options.min_detection_confidence) as pose:
         total = (min(options.end_frame or info.n_frames, info.n_frames) - options.start_frame
                  if info.n_frames else None)
         bar = _progress_bar(total, progress, Path(path).name)

@@ -89,6 +89,12 @@ class BlazePose:
                            for lm in result.pose_landmarks.landmark])
         return Landmarks(points)
 
+    def restart(self) -> None:
+        """Forget the frames seen so far (tracking, smoothing), as a newly loaded model would."""
+        with _quiet_native_stderr():
+            self._pose.reset()
+            self._pose.process(np.zeros((64, 64, 3), np.uint8))
+
     def close(self) -> None:
         with _quiet_native_stderr():  # a graph closed before its first frame still logs
             self._pose.close()

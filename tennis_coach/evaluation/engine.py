@@ -1,0 +1,71 @@
+"""The batch on Dask: a LocalCluster of worker processes, or an existing cluster's scheduler.
+
+Each clip is one task (`worker.analyze_clip`); results are stored by the client as they come
+(`ClipStore`), so an interrupted run keeps every clip finished so far. Workers read the clips
+by path: on a remote cluster they must see the same files (a shared folder) and have
+tennis_coach installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+from tennis_coach.evaluation.store import ClipStore
+from tennis_coach.evaluation.tasks import ClipTask
+from tennis_coach.evaluation.worker import analyze_clip
+
+
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A client of the cluster at `scheduler`, or of a new local cluster of `workers` single-
+    threaded worker processes (default: one per core), closed at the end."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            yield client
+        return
+    n_workers = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def run_tasks(tasks: Iterable[ClipTask], store: ClipStore, client: Any,
+              progress: bool = False) -> dict[str, dict[str, Any]]:
+    """Analyze the clips on the cluster; each finished one is stored as soon as it arrives.
+    Returns the records by key (those of clips that failed outside `analyze` too)."""
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    pending = list(tasks)
+    if not pending:
+        return {}
+    futures = client.map(analyze_clip, pending, key=[f"clip-{t.key}" for t in pending],
+                         pure=False)
+    by_future = dict(zip(futures, pending))
+    records = {}
+    with tqdm(total=len(pending), unit="clip", desc="evaluate", disable=None if progress
+              else True) as bar:
+        for future in as_completed(futures):
+            record = _record(future, by_future[future])
+            report = record.pop("report_html", None)
+            if record.pop("cacheable"):
+                store.put(record, report)
+            records[record["key"]] = record
+            bar.update(1)
+    return records
+
+
+def _record(future: Any, task: ClipTask) -> dict[str, Any]:
+    """The future's record, or one saying why its worker gave none (died, lost)."""
+    try:
+        return future.result()
+    except Exception as error:
+        return {"key": task.key, "clip": task.clip, "analysis": None, "cacheable": False,
+                "status": f"worker failed: {type(error).__name__}: {error}", "elapsed_s": None}

@@ -1,0 +1,83 @@
+"""What one clip's analysis depends on: the batch's options, the roster entry, and its key.
+
+A clip's key is a hash of its content and of everything that changes its analysis (the package
+version, the stroke model's and reference library's bytes, the config file's bytes, the mode,
+and the entry's stroke, handedness, slow motion and body mass), so a finished clip is found
+again by any later run with the same inputs, whatever its path or roster line.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from tennis_coach import __version__
+from tennis_coach.evaluation.roster import RosterEntry
+
+CHUNK_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """The options every clip of the batch shares (those of `tennis-coach analyze`)."""
+
+    model: Path | None = None  # stroke model (default: the shipped one)
+    reference: Path | None = None  # reference library (default: the shipped one)
+    config: Path | None = None  # TOML config ([pose], [kinematics], [correction] ...)
+    mode: str | None = None  # tracking-model mode of the target (default: the config's)
+    body_mass_kg: float | None = None  # for students without their own in the roster
+
+    def fingerprint(self) -> dict[str, Any]:
+        """What of these options the results depend on (files by content)."""
+        from tennis_coach.classify.training import DEFAULT_MODEL
+        from tennis_coach.correction.reference import default_library_path
+
+        return {"version": __version__,
+                "model": file_digest(self.model or DEFAULT_MODEL),
+                "reference": file_digest(self.reference or default_library_path()),
+                "config": None if self.config is None else file_digest(self.config),
+                "mode": self.mode, "body_mass_kg": self.body_mass_kg}
+
+
+@dataclass(frozen=True)
+class ClipTask:
+    """One clip to analyze, as a worker receives it (plain, picklable values)."""
+
+    key: str
+    clip: str
+    options: BatchOptions
+    stroke: str | None
+    handedness: str | None
+    slow_motion: float | None
+    body_mass_kg: float | None
+
+
+def file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while chunk := handle.read(CHUNK_BYTES):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def clip_task(entry: RosterEntry, options: BatchOptions, fingerprint: dict[str, Any]
+              ) -> ClipTask | None:
+    """The entry's task keyed by content and options; None when its clip cannot be read."""
+    try:
+        content = file_digest(entry.clip)
+    except OSError:
+        return None
+    own = {"stroke": entry.stroke, "handedness": entry.handedness,
+           "slow_motion": entry.slow_motion, "body_mass_kg": entry.body_mass_kg}
+    text = json.dumps({"clip": content, "options": fingerprint, "entry": own}, sort_keys=True)
+    key = hashlib.sha256(text.encode()).hexdigest()[:32]
+    return ClipTask(key, str(entry.clip), options, **own)
+
+
+def describe(options: BatchOptions) -> dict[str, Any]:
+    """The options as JSON-ready values, for the run's record."""
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(options).items()}

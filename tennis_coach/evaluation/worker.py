@@ -1,0 +1,94 @@
+"""What a worker process runs for one clip: its analysis, its report page, or its error.
+
+Each worker process loads the pose model once and reuses it for every clip, restarting its
+graph between clips so that each clip is seen as by a freshly loaded model (the results equal
+`tennis-coach analyze`'s); the stroke model is loaded once per process too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Iterator
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from tennis_coach.errors import InputError
+from tennis_coach.evaluation.tasks import ClipTask
+
+_POSE_MODELS: dict[float, Any] = {}  # this process's loaded pose models, by detection confidence
+POSE_LOADS = {"count": 0}
+
+
+def analyze_clip(task: ClipTask) -> dict[str, Any]:
+    """The record of one clip (JSON-ready) with its report page under `report_html`.
+
+    `status` is "ok" or the clip's one-line error; `cacheable` is False for errors that are
+    not the clip's (a bug), which a rerun tries again."""
+    from tennis_coach import pipeline
+
+    pipeline.pose_model = reused_pose_model
+    started = time.perf_counter()
+    record: dict[str, Any] = {"key": task.key, "clip": task.clip, "analysis": None,
+                              "report_html": None, "cacheable": True}
+    try:
+        result = _analyze(task)
+        record["analysis"] = result.to_dict()
+        record["report_html"] = _report_html(result)
+        record["status"] = "ok"
+    except InputError as error:
+        record["status"] = str(error)
+    except Exception as error:  # one bad clip never stops the batch
+        record.update(status=f"internal error: {type(error).__name__}: {error}",
+                      cacheable=False)
+    record["elapsed_s"] = round(time.perf_counter() - started, 3)
+    record["worker_pid"] = os.getpid()
+    record["pose_models_loaded"] = POSE_LOADS["count"]
+    return record
+
+
+def _analyze(task: ClipTask) -> Any:
+    """`tennis_coach.analyze` with the options `tennis-coach analyze` would give it."""
+    from tennis_coach.analysis import analyze
+    from tennis_coach.correction.target import load_correction_config
+    from tennis_coach.pipeline import PoseOptions
+
+    options = task.options
+    pose_options = PoseOptions.from_config(options.config, slow_motion=task.slow_motion,
+                                           handedness=task.handedness)
+    correction = load_correction_config(
+        options.config, mode=options.mode,
+        body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg)
+    return analyze(task.clip, stroke_model(options.model), pose_options.handedness,
+                   pose_options=pose_options, reference=options.reference,
+                   correction=correction, stroke_class=task.stroke)
+
+
+@lru_cache(maxsize=4)
+def stroke_model(path: Path | None) -> Any:
+    """The stroke model, loaded once per process."""
+    from tennis_coach.classify.training import load_model
+
+    return load_model(path)
+
+
+@contextlib.contextmanager
+def reused_pose_model(min_detection_confidence: float) -> Iterator[Any]:
+    """This process's pose model (loaded on first use), restarted for a new clip."""
+    from tennis_coach.pipeline import new_pose_model
+
+    model = _POSE_MODELS.get(min_detection_confidence)
+    if model is None:
+        model = _POSE_MODELS[min_detection_confidence] = new_pose_model(min_detection_confidence)
+        POSE_LOADS["count"] += 1
+    else:
+        model.restart()
+    yield model
+
+
+def _report_html(result: Any) -> str:
+    from tennis_coach.report.html_report import report_html
+
+    return report_html(result)
