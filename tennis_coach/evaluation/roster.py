@@ -129,7 +129,7 @@ def _table_entries(table: pd.DataFrame, base: Path, name: str | Path, missing_ok
     if unknown:
         raise InputError(name, f"unknown column(s) {', '.join(map(repr, unknown))} (allowed: "
                                f"{', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)})")
-    table = table.set_axis(columns, axis=1).fillna("").astype(str)
+    table = table.set_axis(columns, axis=1).astype(object).fillna("").astype(str)
     entries, seen = [], {}
     for i, row in enumerate(table.to_dict("records")):
         line = f"line {i + 2}"  # line 1 is the header

@@ -1,8 +1,8 @@
 """A synthetic class for tests, the notebook and the demo: rendered students, no footage.
 
 Each student is the rendered forehand of `tennis_coach.synth` with their own swing, place in
-the frame and background; "before" keeps the knees nearly straight (the demo's fault), "after"
-bends them as the rendered experts do. The reference is the demo's library of nine rendered
+the frame and background; "before" keeps the knees nearly straight (the demo's fault) and swings
+short, "after" swings and bends the knees as the rendered experts do. The reference is the demo's library of nine rendered
 experts (`demo.demo_library`), written beside the roster; clips are keypoint files (exact
 joints, no pose model needed) or, with `video=True`, rendered videos.
 """
@@ -16,9 +16,10 @@ from pathlib import Path
 from tennis_coach.files import write_atomic
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 
-# (swing scale, knee scale before, knee scale after, x position) per student
-STUDENTS = [(1.0, 0.0, 1.0, 0.5), (0.95, 0.2, 1.05, 0.45), (1.05, 0.3, 0.95, 0.55),
-            (0.9, 0.1, 1.1, 0.5), (1.1, 0.4, 1.0, 0.48), (1.0, 0.25, 0.9, 0.52)]
+# per student: (swing, knee scale) before, (swing, knee scale) after, x position in the frame
+STUDENTS = [((0.6, 0.0), (1.0, 1.0), 0.5), ((0.65, 0.2), (1.05, 1.05), 0.45),
+            ((0.7, 0.1), (0.95, 0.95), 0.55), ((0.6, 0.3), (1.0, 1.1), 0.5),
+            ((0.75, 0.0), (1.05, 1.0), 0.48), ((0.7, 0.25), (1.0, 0.9), 0.52)]
 LIBRARY_NAME = "rendered_experts.json"
 ROSTER_NAME = "roster.csv"
 
@@ -35,11 +36,11 @@ def write_synthetic_class(folder: str | Path, n_students: int = 3, video: bool =
     folder = Path(folder)
     demo_library().save(folder / LIBRARY_NAME)
     rows = []
-    for k, (swing, before, after, x) in enumerate(STUDENTS[:n_students]):
+    for k, (before, after, x) in enumerate(STUDENTS[:n_students]):
         student = f"student{k + 1:02d}"
         sessions = {"after": after} if k >= n_students - one_session_students else \
             {"before": before, "after": after}
-        for session, knees in sessions.items():
+        for session, (swing, knees) in sessions.items():
             params = StrokeParams(swing_scale=swing, knee_scale=knees, position=(x, 0.5),
                                   seed=20 + k)
             paths = write_clip(render_stroke(params), folder / student / f"{session}_forehand")
