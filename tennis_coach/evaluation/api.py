@@ -97,7 +97,7 @@ def evaluate(roster: str | Path | pd.DataFrame | Roster, outdir: str | Path, *,
     records = [None if t is None else found[t.key] or computed[t.key] for t in tasks]
     run = {"roster": roster.source, "options": describe(options), "computed": list(computed),
            "reused": reused, "compute_s": round(time.perf_counter() - started, 3)}
-    result = _write_outputs(roster, records, store, outdir, run)
+    result = write_outputs(roster, records, store, outdir, run)
     return ClassEvaluation(**result, outdir=outdir, computed=list(computed), reused=reused)
 
 
@@ -131,7 +131,7 @@ def _compute(todo: list[ClipTask], store: ClipStore, workers: int | None,
         return run_tasks(todo, store, client, progress)
 
 
-def _write_outputs(roster: Roster, records: list[dict[str, Any] | None], store: ClipStore,
+def write_outputs(roster: Roster, records: list[dict[str, Any] | None], store: ClipStore,
                    outdir: Path, run: dict[str, Any]) -> dict[str, pd.DataFrame]:
     """Tables, plots, the clips' pages, the class report and the run's record (`run` and the
     files), replaced together."""
