@@ -3,7 +3,6 @@ computed twice, nothing half-written is read back, no worker outlives the comman
 tables equal those of a run that was never interrupted."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

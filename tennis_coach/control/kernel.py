@@ -17,9 +17,9 @@ Layout: the state of one trajectory is a (10,) array [th1, th2, th1', th2', z1, 
 dth1', dth2']; the batch is (batch, 10). Per-trajectory constants come as the NamedTuples below
 whose fields are arrays of shape (batch,) or (batch, 2) (`simulate.py` builds them); the kernel
 reads one trajectory's row into the same NamedTuple of floats (`integrate_parallel`, which
-prange cannot give NamedTuples of arrays, reads them from one plain matrix). Input samples (reference, human,
-interaction torque) are given on the half-step grid t_n, t_n + h/2, t_n + h, ... as arrays of
-shape (2 steps + 1, batch or 1, 2); an absent input has shape (0, 1, 2).
+prange cannot give NamedTuples of arrays, reads them from one plain matrix). Input samples
+(reference, human, interaction torque) are given on the half-step grid t_n, t_n + h/2, t_n + h,
+... as arrays of shape (2 steps + 1, batch or 1, 2); an absent input has shape (0, 1, 2).
 """
 
 from __future__ import annotations

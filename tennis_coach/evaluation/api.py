@@ -57,8 +57,9 @@ class ClassEvaluation:
                  "reused from an earlier run"]
         for row in self.summary.itertuples():
             if row.n:
-                lines.append(f"  {row.quantity}: mean {row.mean:g}, SD {row.sd if row.n > 1 else 0:g}"
-                             f", min {row.min:g}, max {row.max:g} (n = {row.n})")
+                sd = f", SD {row.sd:g}" if row.n > 1 else ""
+                lines.append(f"  {row.quantity}: mean {row.mean:g}{sd}, min {row.min:g}, "
+                             f"max {row.max:g} (n = {row.n})")
         lines += [f"  failed: {row.line} {row.clip}: {row.status}"
                   for row in self.clips[~ok].itertuples()]
         lines.append(f"wrote {self.outdir / TABLE_FILES['table1']}, "

@@ -183,7 +183,7 @@ def _number(text: str, column: str, line: str, name: str | Path) -> float | None
 
 
 def _folder_entries(folder: Path) -> list[RosterEntry]:
-    """FOLDER/<student>/<clip> (session from the file name) and FOLDER/<student>/<session>/<clip>."""
+    """FOLDER/<student>/<clip> (session from the file name), FOLDER/<student>/<session>/<clip>."""
     students = sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
     if not students:
         raise InputError(folder, "no student subfolder (expected FOLDER/<student>/<clip>)")

@@ -1,10 +1,10 @@
-"""A synthetic class for tests, the notebook and the demo: rendered students, no footage.
+"""A synthetic class for the tests and the notebook: rendered students, no footage.
 
-Each student is the rendered forehand of `tennis_coach.synth` with their own swing, place in
-the frame and background; "before" keeps the knees nearly straight (the demo's fault) and swings
-short, "after" swings and bends the knees as the rendered experts do. The reference is the demo's library of nine rendered
-experts (`demo.demo_library`), written beside the roster; clips are keypoint files (exact
-joints, no pose model needed) or, with `video=True`, rendered videos.
+Each student is the rendered forehand of `tennis_coach.synth` with their own swing, place in the
+frame and background; "before" keeps the knees nearly straight (the demo's fault) and swings
+short, "after" swings and bends the knees as the rendered experts do. The reference is the
+demo's library of nine rendered experts (`demo.demo_library`), written beside the roster; clips
+are keypoint files (exact joints, no pose model needed) or, with `video=True`, rendered videos.
 """
 
 from __future__ import annotations
