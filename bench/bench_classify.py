@@ -84,7 +84,7 @@ def stratified_groups(y: np.ndarray, n_splits: int = 5) -> np.ndarray:
 
 def psosvc(options: TrainingOptions = OPTIONS) -> PSOSVC:
     """PSOSVC with the budget and seed of `options` (default: those of `tennis-coach train`)."""
-    return options.estimator().estimator
+    return options.svm().estimator
 
 
 def flagged_features(skeletons: list, hands: tuple[str, ...]) -> np.ndarray:
@@ -214,7 +214,7 @@ def cmd_torch() -> dict:
         cnn = MirrorAveragedClassifier(SequenceCNNClassifier(random_state=SEED))
         vectors = pair_matrix(skeletons, progress=True)
         out["strokes7"] = {
-            "psosvc": report("strokes7 PSOSVC", grouped_cv(OPTIONS.estimator(), vectors, y,
+            "psosvc": report("strokes7 PSOSVC", grouped_cv(OPTIONS.svm(), vectors, y,
                                                            groups)),
             "cnn": report("strokes7 1D-CNN", grouped_cv(cnn, sequences, y, groups))}
     skeletons, y, matches, hands = movenet()

@@ -25,7 +25,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import _classify  # noqa: E402
+from tennis_coach.analysis import UNCERTAIN_BELOW, _classify  # noqa: E402
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
                                             stroke_contacts,
                                             block_groups, discover, load_skeletons)
@@ -84,8 +84,14 @@ def cmd_cv() -> dict:
            "several_strokes": int(sum(c > 1 for c in counts))}
     right = np.array([u == t for u, t in zip(user, labels)])
     conf = np.array(confidence)
+    found = conf > 0
     out["median_top_probability"] = {"right": round(float(np.median(conf[right])), 3),
-                                     "wrong": round(float(np.median(conf[~right & (conf > 0)])), 3)}
+                                     "wrong": round(float(np.median(conf[~right & found])), 3)}
+    out["expected_calibration_error"] = round(expected_calibration_error(conf[found],
+                                                                         right[found]), 3)
+    out["uncertain"] = {"share": round(float((conf[found] < UNCERTAIN_BELOW).mean()), 3),
+                        "accuracy_when_sure": round(float(right[found & (conf >= UNCERTAIN_BELOW)]
+                                                          .mean()), 3)}
     out["confusion_analyze_path"] = pd.crosstab(pd.Series(labels, name="true"),
                                                 pd.Series([u or "none" for u in user],
                                                           name="predicted")).to_dict()
@@ -93,10 +99,25 @@ def cmd_cv() -> dict:
         s = out[name]
         print(f"  {name}: 7 classes {s['accuracy']:.3f}, 5 families {s['family_accuracy']:.3f}; "
               "recall " + ", ".join(f"{c} {r:.2f}" for c, r in s["recall"].items()))
+    print(f"  expected calibration error {out['expected_calibration_error']}; "
+          f"{out['uncertain']['share']:.0%} marked uncertain (top probability under "
+          f"{UNCERTAIN_BELOW}), accuracy of the others {out['uncertain']['accuracy_when_sure']:.3f}")
     print(f"  no stroke found in {out['no_stroke_found']} clips, several in "
           f"{out['several_strokes']}; median top probability right "
           f"{out['median_top_probability']['right']} vs wrong {out['median_top_probability']['wrong']}")
     return out
+
+
+def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: int = 10
+                               ) -> float:
+    """Mean |accuracy - confidence| over 10 equal-width confidence bins, weighted by count."""
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    error = 0.0
+    for low, high in zip(edges[:-1], edges[1:]):
+        inside = (confidence > low) & (confidence <= high)
+        if inside.any():
+            error += inside.mean() * abs(right[inside].mean() - confidence[inside].mean())
+    return float(error)
 
 
 def cmd_segment() -> dict:

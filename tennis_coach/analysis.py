@@ -31,6 +31,7 @@ from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
 
+UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
 FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside
 
 
@@ -50,6 +51,7 @@ class StrokeResult:
     probabilities: dict[str, float]
     peak_wrist_speed: float
     phases: list[dict[str, Any]]
+    uncertain: bool = False  # the top class is less than UNCERTAIN_BELOW sure
     correction: StrokeCorrection | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -88,7 +90,8 @@ class AnalysisResult:
         for s in self.strokes:
             top = sorted(s.probabilities.items(), key=lambda kv: -kv[1])[:3]
             lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
-                         f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}   ("
+                         f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}"
+                         + (" (uncertain)" if s.uncertain else "") + "   ("
                          + ", ".join(f"{name} {p:.0%}" for name, p in top) + ")")
             lines += _correction_lines(s.correction, s.label)
         return "\n".join(lines)
@@ -187,6 +190,7 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         index=index, start_frame=span["start_frame"], contact_frame=span["contact_frame"],
         end_frame=span["end_frame"], start_s=span["start_s"], contact_s=span["contact_s"],
         end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
+        uncertain=bool(proba[best] < UNCERTAIN_BELOW),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
 

@@ -1,6 +1,11 @@
 """Kinematics stage: clean a skeleton sequence, then 2D joint and segment angles and velocities.
 
-Cleaning, per joint coordinate, in this order (Sports2D's practice):
+Cleaning, in this order (Sports2D's practice, plus a left/right repair):
+0. left/right swaps are repaired (`repair_swaps`): pose models sometimes label the whole body's
+   sides the other way round for a few frames (a player turning his back); the labelling of each
+   frame, as given or swapped, is chosen by dynamic programming so that the joints move least
+   from frame to frame, with a small cost for every swapped frame;
+then per joint coordinate:
 1. keypoints below `min_confidence` are treated as missing;
 2. outliers are rejected with a Hampel identifier (a sample further than `hampel_sigma` robust
    standard deviations and `hampel_min_jump` torso lengths from the median of its
@@ -47,6 +52,7 @@ from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
 SIDES = ("right", "left")
 HAMPEL_PASSES = 3
 LEFT_HANDED_SPEED_RATIO = 1.25
+SWAP_COST_TORSO = 0.3  # per swapped frame, in torso lengths of mean joint travel
 MIN_LINE_TORSO = 0.15  # shoulder or hip lines shorter than this (torso lengths) have no angle
 
 
@@ -71,9 +77,12 @@ class CleaningReport:
     n_filled: int = 0
     long_gaps: list[tuple[str, int, int]] = field(default_factory=list)  # (joint, start, stop)
     filtered: bool = False
+    n_swapped: int = 0  # frames whose left and right labels were swapped back
 
     def summary(self) -> str:
         text = f"{self.n_outliers} outliers rejected, {self.n_filled} samples interpolated"
+        if self.n_swapped:
+            text += f", left/right repaired in {self.n_swapped} frames"
         if self.long_gaps:
             text += f", {len(self.long_gaps)} gaps too long to fill"
         return text + ("" if self.filtered else ", not low-pass filtered (too short)")
@@ -81,7 +90,8 @@ class CleaningReport:
 
 def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfig()
           ) -> tuple[SkeletonSequence, CleaningReport]:
-    """Reject outliers, fill short gaps and low-pass every joint trajectory."""
+    """Repair left/right swaps, reject outliers, fill short gaps, low-pass every joint."""
+    sequence, n_swapped = repair_swaps(sequence, config.min_confidence)
     points = sequence.points.copy()
     missing = ~(points[..., 2] >= config.min_confidence) | ~np.isfinite(points[..., :2]).all(-1)
     points[missing, :2] = np.nan
@@ -102,8 +112,50 @@ def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfi
             filtered |= did_filter
             points[:, j, axis] = track
     points[..., 2] = np.where(np.isfinite(points[..., 0]), np.maximum(points[..., 2], 0), 0)
-    report = CleaningReport(n_outliers, n_filled // 2, long_gaps, filtered)
+    report = CleaningReport(n_outliers, n_filled // 2, long_gaps, filtered, n_swapped)
     return sequence.replace(points=points), report
+
+
+def repair_swaps(sequence: SkeletonSequence, min_confidence: float = 0.3,
+                 swap_cost: float = SWAP_COST_TORSO) -> tuple[SkeletonSequence, int]:
+    """Undo whole-body left/right label swaps; returns the sequence and how many frames changed.
+
+    Two states per frame (labels as given, or swapped). Moving from one frame to the next costs
+    the mean distance the confident left/right joints travel under the two frames' states, in
+    torso lengths;
+    a swapped frame costs `swap_cost` more. The cheapest path (Viterbi) gives each frame's state.
+    """
+    n = sequence.n_frames
+    if n < 3:
+        return sequence, 0
+    order = [sequence.joint_names.index(MIRROR_PAIRS[name]) for name in sequence.joint_names]
+    sided = [j for j, k in enumerate(order) if j != k]  # joints that have a left/right twin
+    xy = np.where((sequence.confidence >= min_confidence)[..., None], sequence.xy, np.nan)
+    views = np.stack([xy[:, sided], xy[:, order][:, sided]])  # (state, T, sided joints, 2)
+    scale = sequence.torso_length()
+    scale = scale if np.isfinite(scale) and scale > 0 else 1.0
+    step = np.empty((n - 1, 2, 2))  # step[t, a, b]: frame t in state a -> frame t + 1 in state b
+    for a in (0, 1):
+        for b in (0, 1):
+            distance = np.linalg.norm(views[b, 1:] - views[a, :-1], axis=2) / scale
+            known = np.isfinite(distance)
+            step[:, a, b] = np.where(known, distance, 0.0).sum(1) / np.maximum(known.sum(1), 1)
+    total = np.array([0.0, swap_cost])
+    back = np.zeros((n, 2), dtype=int)
+    for t in range(n - 1):
+        candidates = total[:, None] + step[t]  # (from, to)
+        back[t + 1] = np.argmin(candidates, axis=0)
+        total = candidates.min(axis=0) + np.array([0.0, swap_cost])
+    states = np.empty(n, dtype=int)
+    states[-1] = int(np.argmin(total))
+    for t in range(n - 1, 0, -1):
+        states[t - 1] = back[t, states[t]]
+    swapped = states == 1
+    if not swapped.any():
+        return sequence, 0
+    points = sequence.points.copy()
+    points[swapped] = points[swapped][:, order]
+    return sequence.replace(points=add_derived_joints(points)), int(swapped.sum())
 
 
 def hampel(track: np.ndarray, window: int, n_sigma: float, min_jump: float = 0.0

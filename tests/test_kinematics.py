@@ -178,3 +178,25 @@ def test_angular_velocity_units():
         [-np.sin(angle), np.cos(angle)])
     velocities = kinematics.angular_velocities(kinematics.joint_angles(to_sequence(joints)), FPS)
     np.testing.assert_allclose(velocities["right_elbow_deg_per_s"][1:-1], rate_deg_per_s, rtol=1e-6)
+
+
+def test_a_few_frames_with_left_and_right_swapped_are_repaired():
+    n = 40
+    joints = standing(n)
+    sway = 15 * np.sin(np.linspace(0, 2 * np.pi, n))[:, None] * np.array([1.0, 0.0])
+    joints = {name: xy + sway for name, xy in joints.items()}  # the player sways sideways
+    truth = to_sequence(joints)
+    swapped = dict(joints)
+    for left in [name for name in joints if name.startswith("left_")]:
+        right = left.replace("left_", "right_")
+        if right in joints:
+            swapped[left] = joints[left].copy()
+            swapped[right] = joints[right].copy()
+            swapped[left][20:22], swapped[right][20:22] = joints[right][20:22], joints[left][20:22]
+    repaired, n_swapped = kinematics.repair_swaps(to_sequence(swapped))
+    assert n_swapped == 2
+    np.testing.assert_allclose(repaired.xy, truth.xy, atol=1e-9)
+    again, none = kinematics.repair_swaps(truth)
+    assert none == 0 and np.array_equal(again.xy, truth.xy, equal_nan=True)
+    report = kinematics.clean(to_sequence(swapped))[1]
+    assert report.n_swapped == 2 and "left/right repaired in 2 frames" in report.summary()

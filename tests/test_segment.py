@@ -145,3 +145,34 @@ def test_analyze_errors_are_one_line_and_exit_2(tmp_path, capsys, args, message)
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
 
+
+
+def test_a_slow_volley_like_stroke_is_found():
+    """A stroke four times slower than the rally's (peak wrist speed near 2 torso lengths/s,
+    a volley's) is found; the fixed 4 torso lengths/s threshold of before missed it."""
+    slow = rally(contacts_s=(2.0,), duration_s=4.0)
+    slowed = slow.replace(fps=slow.fps / 4)  # the same motion, four times slower
+    strokes = find_strokes(slowed, "right")
+    assert len(strokes) == 1
+    assert strokes[0].peak_speed < 4.0
+
+
+def test_a_hidden_hitting_wrist_falls_back_to_the_other_wrist():
+    from tennis_coach.segment import SegmentConfig, tracked_wrist
+
+    seq = rally()
+    points = seq.points.copy()
+    points[:, JOINT_INDEX["right_wrist"], 2] = 0.1  # hidden behind the body
+    hidden = seq.replace(points=points)
+    assert tracked_wrist(hidden, SegmentConfig()) == "left_wrist"
+    assert tracked_wrist(seq, SegmentConfig()) == "right_wrist"
+
+
+def test_a_small_bump_next_to_a_stroke_is_not_a_stroke():
+    seq = rally(contacts_s=(2.0,), duration_s=4.0)
+    points = seq.points.copy()
+    t = np.arange(seq.n_frames) / FPS
+    bump = 25.0 * np.exp(-((t - 3.4) / 0.06) ** 2)  # a quick 25 px twitch of the wrist
+    points[:, JOINT_INDEX["right_wrist"], 1] += bump
+    strokes = find_strokes(seq.replace(points=points), "right")
+    assert len(strokes) == 1 and abs(strokes[0].contact - 2.0 * FPS) <= 2

@@ -40,4 +40,4 @@ def test_wheel_in_a_fresh_venv_analyzes_from_another_folder(tmp_path):
     run(tmp_path / "venv" / "bin" / "tennis-coach", "analyze", "stroke.json", "-o", "out",
         cwd=elsewhere)
     result = json.loads((elsewhere / "out" / "stroke.analysis.json").read_text())
-    assert result["model"] == "strokes7_psosvc.skops" and result["n_frames"] == 60
+    assert result["model"] == "strokes7_ensemble.skops" and result["n_frames"] == 60

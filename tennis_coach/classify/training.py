@@ -35,6 +35,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.metrics import accuracy_score, confusion_matrix, recall_score
 from tqdm import tqdm
 
+from tennis_coach.classify.ensemble import StrokeEnsemble
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.errors import InputError, warn
 from tennis_coach.features import FeatureConfig, contact_frame, pair_matrix, prepare
@@ -43,13 +44,17 @@ from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
 KEYPOINT_SUFFIXES = {".json", ".csv"}
-DEFAULT_MODEL_FILE = "strokes7_psosvc.skops"
+DEFAULT_MODEL_FILE = "strokes7_ensemble.skops"
 MODEL_FORMAT = "tennis_coach.stroke_model/2"  # /1: joblib pickles of tennis-coach 0.1.0
 # The only types `load_model` lets skops build, besides its own safe set (numpy, scikit-learn).
 TRUSTED_TYPES = (
     "tennis_coach.classify.training.StrokeModel",
     "tennis_coach.classify.training.MirrorAveragedClassifier",
     "tennis_coach.classify.psosvc.PSOSVC",
+    "tennis_coach.classify.ensemble.StrokeEnsemble",
+    "sklearn.ensemble._forest.ExtraTreesClassifier",
+    "sklearn.tree._classes.ExtraTreeClassifier",
+    "sklearn.tree._tree.Tree",
     "tennis_coach.features.FeatureConfig",
     "tennis_coach.kinematics.KinematicsConfig",
     "sklearn.calibration._CalibratedClassifier",
@@ -432,7 +437,13 @@ class TrainingOptions:
             if value < least:
                 raise InputError(option, f"must be at least {least}, got {value}")
 
-    def estimator(self) -> MirrorAveragedClassifier:
+    def estimator(self) -> StrokeEnsemble:
+        """The default model: calibrated PSOSVC + extra trees (`classify.ensemble`)."""
+        return StrokeEnsemble(n_particles=self.n_particles, n_iterations=self.n_iterations,
+                              random_state=self.random_state)
+
+    def svm(self) -> MirrorAveragedClassifier:
+        """The PSO-tuned SVM alone, mirror-averaged."""
         return MirrorAveragedClassifier(PSOSVC(n_particles=self.n_particles,
                                                n_iterations=self.n_iterations,
                                                random_state=self.random_state))
@@ -456,7 +467,7 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     cv = grouped_cv(options.estimator(), X, dataset.labels, groups, progress)
     started = time.perf_counter()
     estimator = options.estimator().fit(X, dataset.labels, groups=groups)
-    card = model_card(dataset, options, cv, estimator.estimator_, command,
+    card = model_card(dataset, options, cv, estimator, command,
                       fit_seconds=time.perf_counter() - started)
     card["data"]["skipped"] = skipped
     card["name"] = Path(model_path).name
@@ -491,17 +502,20 @@ def _check_class_sizes(dataset: StrokeDataset, n_blocks: int) -> None:
 
 
 def model_card(dataset: StrokeDataset, options: TrainingOptions, cv: CVResult,
-               estimator: PSOSVC, command: str, fit_seconds: float) -> dict[str, Any]:
+               ensemble: StrokeEnsemble, command: str, fit_seconds: float) -> dict[str, Any]:
+    estimator = ensemble.members_[0].estimator_
     return {
-        "model": ("PSOSVC (StandardScaler + RBF SVC, log10 C and gamma searched by PSO), "
-                  "trained on every clip and its mirror image, probabilities averaged over both"),
+        "model": ("StrokeEnsemble: the mean of the class probabilities of PSOSVC (StandardScaler "
+                  "+ RBF SVC, log10 C and gamma searched by PSO) and ExtraTreesClassifier, each "
+                  "trained on every clip and its mirror image with probabilities averaged over "
+                  "both, calibrated by a temperature fitted on out-of-group predictions"),
         "command": command,
         "data": {"folder": str(dataset.root), "n_clips": len(dataset.paths),
                  "classes": dataset.classes, "counts": dataset.counts()},
         "pose": ("videos: tennis_coach.pipeline.extract_skeleton (region-growing player crop, "
                  "BlazePose), cached in the pose cache; keypoint files: read as given"),
         "features": ("tennis_coach.features.mirror_pair: cleaned body-frame, facing-normalised "
-                     "channels resampled around the hitting wrist's peak speed, their summary "
+                     "channels resampled around the contact the segmenter finds, their summary "
                      "statistics and wrist-path shape descriptors, for the clip and its mirror "
                      "image"),
         "split": (f"grouped {options.n_blocks}-fold CV: in every class, clips ordered by the "
@@ -515,6 +529,7 @@ def model_card(dataset: StrokeDataset, options: TrainingOptions, cv: CVResult,
                       "cv_accuracy_at_best": estimator.best_score_,
                       "cost_history": estimator.cost_history_.tolist(),
                       "n_cost_evaluations": estimator.n_cost_evaluations_,
+                      "temperature": ensemble.temperature_,
                       "fit_seconds": fit_seconds},
         "environment": {"python": platform.python_version(), "libraries": library_versions()},
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

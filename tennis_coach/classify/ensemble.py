@@ -1,0 +1,89 @@
+"""The default stroke classifier: the PSO-tuned SVM and extremely randomised trees, calibrated.
+
+`StrokeEnsemble` averages the class probabilities of two mirror-averaged members fitted on the
+same (n, 2, F) mirror-pair features: `PSOSVC` (the paper's PSO-tuned RBF SVM; its PSO search
+uses the training groups) and scikit-learn's `ExtraTreesClassifier`. The average is then
+calibrated by one temperature T, p_k ∝ p_k^(1/T), fitted by minimising the log loss of
+out-of-group predictions inside the training data (each training group predicted by members
+fitted on the other groups), so the top probability means what it says and "uncertain" can be
+read from it. Without at least `MIN_CALIBRATION_GROUPS` groups the temperature stays 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.ensemble import ExtraTreesClassifier
+
+from tennis_coach.classify.psosvc import PSOSVC
+
+MIN_CALIBRATION_GROUPS = 3
+TEMPERATURE_BOUNDS = (0.05, 5.0)
+
+
+def tempered(proba: np.ndarray, temperature: float) -> np.ndarray:
+    """Probabilities raised to 1 / T and renormalised (T < 1 sharpens, T > 1 flattens)."""
+    powered = np.power(np.clip(proba, 1e-12, 1.0), 1.0 / temperature)
+    return powered / powered.sum(axis=1, keepdims=True)
+
+
+class StrokeEnsemble(ClassifierMixin, BaseEstimator):
+    """Calibrated soft vote of a mirror-averaged PSOSVC and mirror-averaged extra trees."""
+
+    def __init__(self, n_particles: int = 10, n_iterations: int = 10, n_trees: int = 300,
+                 calibrate: bool = True, random_state: int = 0):
+        self.n_particles = n_particles
+        self.n_iterations = n_iterations
+        self.n_trees = n_trees
+        self.calibrate = calibrate
+        self.random_state = random_state
+
+    def fit(self, X: Any, y: Any, groups: Any = None) -> "StrokeEnsemble":
+        X, y = np.asarray(X, dtype=float), np.asarray(y)
+        self.members_ = self._fit_members(X, y, groups)
+        self.classes_ = self.members_[0].classes_
+        self.temperature_ = 1.0
+        if self.calibrate and groups is not None and len(np.unique(groups)) >= \
+                MIN_CALIBRATION_GROUPS:
+            self.temperature_ = self._fit_temperature(X, y, np.asarray(groups))
+        return self
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        return tempered(self._vote(self.members_, X), self.temperature_)
+
+    def predict(self, X: Any) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+    # ----- internals ---------------------------------------------------------------------------
+    def _fit_members(self, X: np.ndarray, y: np.ndarray, groups: Any) -> list:
+        from tennis_coach.classify.training import MirrorAveragedClassifier
+
+        svm = MirrorAveragedClassifier(PSOSVC(n_particles=self.n_particles,
+                                              n_iterations=self.n_iterations,
+                                              random_state=self.random_state))
+        trees = MirrorAveragedClassifier(ExtraTreesClassifier(
+            n_estimators=self.n_trees, random_state=self.random_state))
+        return [clone(svm).fit(X, y, groups=groups), clone(trees).fit(X, y)]
+
+    @staticmethod
+    def _vote(members: list, X: Any) -> np.ndarray:
+        return np.mean([member.predict_proba(X) for member in members], axis=0)
+
+    def _fit_temperature(self, X: np.ndarray, y: np.ndarray, groups: np.ndarray) -> float:
+        """T minimising the log loss of out-of-group predictions within the training data."""
+        proba = np.zeros((len(y), len(self.classes_)))
+        for group in np.unique(groups):
+            held = groups == group
+            members = self._fit_members(X[~held], y[~held], groups[~held])
+            columns = np.searchsorted(self.classes_, members[0].classes_)
+            proba[np.ix_(held, columns)] = self._vote(members, X[held])
+        truth = np.searchsorted(self.classes_, y)
+
+        def log_loss(temperature: float) -> float:
+            return float(-np.log(tempered(proba, temperature)[np.arange(len(y)), truth]
+                                 + 1e-12).mean())
+
+        return float(minimize_scalar(log_loss, bounds=TEMPERATURE_BOUNDS, method="bounded").x)
