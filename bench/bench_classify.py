@@ -35,7 +35,7 @@ from _shared import ROOT, require_shared_data, save_results  # noqa: E402
 from tennis_coach.classify.psosvc import PSOSVC, svc_pipeline  # noqa: E402
 from tennis_coach.classify.training import (  # noqa: E402
     CVResult, MirrorAveragedClassifier, TrainingOptions, block_groups, discover, grouped_cv,
-    load_skeletons, match_shots)
+    load_skeletons, match_shots, stroke_contacts)
 from tennis_coach.features import (  # noqa: E402
     FeatureConfig, pair_matrix, stroke_channels, stroke_features)
 from tennis_coach.kinematics import mirror  # noqa: E402
@@ -103,7 +103,8 @@ def report(name: str, cv: CVResult) -> dict:
 # ----- commands --------------------------------------------------------------------------------
 def cmd_strokes7() -> dict:
     skeletons, y, groups = strokes7()
-    X = pair_matrix(skeletons, OPTIONS.feature_config, progress=True)
+    X = pair_matrix(skeletons, OPTIONS.feature_config, progress=True,
+                    contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
     cv = grouped_cv(OPTIONS.estimator(), X, y, groups)
     scores = report("strokes7 block 5-fold", cv)
     print(f"5 families: accuracy {scores['family_accuracy']:.3f}")
@@ -174,7 +175,9 @@ def cmd_grid() -> dict:
     datasets = {}
     if (CACHE / "strokes7").is_dir():
         skeletons, y, groups = strokes7()
-        datasets["strokes7"] = (pair_matrix(skeletons, progress=True), y, groups, True, OPTIONS)
+        datasets["strokes7"] = (pair_matrix(skeletons, progress=True,
+                                            contacts=stroke_contacts(skeletons)),
+                                y, groups, True, OPTIONS)
     skeletons, y, matches, hands = movenet()
     datasets["movenet"] = (flagged_features(skeletons, hands), y, matches, False,
                            MOVENET_OPTIONS)

@@ -222,11 +222,11 @@ def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
         out[f"{size}deg"] = {"top_advice_names_joint_and_phase": round(float(np.mean(named)), 3),
                              "direction_right_when_named": round(float(np.mean(direction_ok)), 3)
                              if direction_ok else None,
-                             "mean_score_cost": round(float(np.mean(cost)), 2),
+                             "mean_score_cost": round(float(np.nanmean(cost)), 2),
                              "joint_in_any_advice": round(in_advice, 3)}
         print(f"  {size:2d} deg: top advice names joint and phase {np.mean(named):.1%}, direction "
               f"right when named {np.mean(direction_ok) if direction_ok else float('nan'):.1%}, "
-              f"mean score cost {np.mean(cost):.1f}; the joint in any of the advice {in_advice:.1%}")
+              f"mean score cost {np.nanmean(cost):.1f}; the joint in any of the advice {in_advice:.1%}")
     rhos = [c["spearman"] for c in cases if c["spearman"] is not None]
     out["median_spearman"] = round(float(np.median(rhos)), 3) if rhos else None
     print(f"  {len(cases)} cases ({skipped} skipped: the fault would fold the angle through "
@@ -273,6 +273,7 @@ def run_speed() -> dict:
 def run_invariance() -> dict:
     from tennis_coach.analysis import analyze
     from tennis_coach.kinematics import mirror
+    from tennis_coach.pose.sequence import load_keypoints
 
     labels, groups, skeletons, paths = strokes7()
     diffs, identical = [], True
@@ -281,7 +282,7 @@ def run_invariance() -> dict:
             original = Path(tmp) / f"clip{k}.json"
             mirrored = Path(tmp) / f"mirror{k}.json"
             skeletons[k].save(original)
-            mirror(skeletons[k]).save(mirrored)
+            mirror(load_keypoints(original)).save(mirrored)  # the mirror of that very file
             a = analyze(original)
             b = analyze(mirrored, handedness="left" if a.handedness == "right" else "right")
             again = analyze(original)

@@ -1,7 +1,8 @@
 """Stroke recognition through the path a user runs (issue 9), on strokes7 block 5-fold CV.
 
     python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
-    python bench/bench_recognition.py segment   # stroke counts: strokes7, serves, rallies
+    python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
+    python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -146,11 +147,33 @@ def cmd_segment() -> dict:
     return out
 
 
+def cmd_grid() -> dict:
+    """PSOSVC against GridSearchCV at the same budget on the same block folds (final features)."""
+    from bench_classify import GridSVC
+
+    from tennis_coach.classify.training import MirrorAveragedClassifier, grouped_cv
+
+    skeletons, labels, groups, _ = strokes7()
+    X = pair_matrix(skeletons, OPTIONS.feature_config,
+                    contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
+    pso = OPTIONS.svm()
+    grid = MirrorAveragedClassifier(GridSVC(**pso.estimator.get_params()))
+    pso_cv, grid_cv = grouped_cv(pso, X, labels, groups), grouped_cv(grid, X, labels, groups)
+    budget = OPTIONS.n_particles * OPTIONS.n_iterations
+    out = {"n_cost_evaluations": budget,
+           "pso": {"accuracy": round(pso_cv.accuracy, 3), "seconds": round(pso_cv.fit_seconds, 1)},
+           "grid": {"accuracy": round(grid_cv.accuracy, 3),
+                    "seconds": round(grid_cv.fit_seconds, 1)}}
+    print(f"  strokes7: PSO {out['pso']['accuracy']} in {out['pso']['seconds']} s, grid "
+          f"{out['grid']['accuracy']} in {out['grid']['seconds']} s ({budget} evaluations each)")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["cv", "segment"])
+    parser.add_argument("what", choices=["cv", "segment", "grid"])
     args = parser.parse_args()
-    result = {"cv": cmd_cv, "segment": cmd_segment}[args.what]()
+    result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid}[args.what]()
     save_results(f"recognition_{args.what}", result)
 
 

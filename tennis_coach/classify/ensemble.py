@@ -33,7 +33,7 @@ def tempered(proba: np.ndarray, temperature: float) -> np.ndarray:
 class StrokeEnsemble(ClassifierMixin, BaseEstimator):
     """Calibrated soft vote of a mirror-averaged PSOSVC and mirror-averaged extra trees."""
 
-    def __init__(self, n_particles: int = 10, n_iterations: int = 10, n_trees: int = 300,
+    def __init__(self, n_particles: int = 10, n_iterations: int = 10, n_trees: int = 100,
                  calibrate: bool = True, random_state: int = 0):
         self.n_particles = n_particles
         self.n_iterations = n_iterations

@@ -30,7 +30,7 @@ from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.correction.compare import TIMED_PHASES, Deviation
 
 TOLERANCE_Z = 1.0
-SCALE_Z = 3.0
+SCALE_Z = 4.0
 POWER = 2.0
 TIMING_UNIT = 1.5
 ADVICE_MIN_Z = 1.0
