@@ -4,6 +4,7 @@ batch across cores.
     python bench/bench_evaluate.py kernel   # 1,000 trajectories on 1 and 2 threads, same run
     python bench/bench_evaluate.py class    # strokes7 + THETIS class: tables, 1 vs 2 workers,
                                             # each clip alone through `tennis-coach analyze`
+    python bench/bench_evaluate.py speed    # only the 1 vs 2 workers figure of `class`
 
 The class: 14 strokes7 professionals (2 clips per class) are the students; their "before"
 session is the keypoint file of their clip with both knees and elbows bent or straightened by
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -142,17 +144,36 @@ def _analyze_alone(clips: pd.DataFrame, outdir: Path, report: bool) -> list[floa
     return times
 
 
-def run_class() -> dict:
+def _class_roster() -> tuple[Path, Path, pd.DataFrame]:
     folder = RESULTS / "evaluate_class"
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
     roster = build_class(folder)
     entries = pd.read_csv(roster)
     entries["path"] = [str(p if Path(p).is_absolute() else folder / p) for p in entries["clip"]]
-    n = len(entries)
+    return folder, roster, entries
+
+
+def _speed(folder: Path, roster: Path, n: int) -> tuple[float, float]:
+    """Wall time of the whole batch on 1 worker, then on 2 (fresh output folders)."""
     one = _evaluate(roster, folder / "one_worker", 1)
     two = _evaluate(roster, folder / "two_workers", 2)
     print(f"  {n} clips: 1 worker {one:.1f} s, 2 workers {two:.1f} s: ratio {two / one:.2f}")
+    return one, two
+
+
+def run_speed() -> dict:
+    """Only the 1 vs 2 workers figure (for a moment when the machine is otherwise idle)."""
+    folder, roster, entries = _class_roster()
+    one, two = _speed(folder, roster, len(entries))
+    return {"clips": len(entries), "one_worker_s": round(one, 2), "two_workers_s": round(two, 2),
+            "ratio_two_over_one": round(two / one, 3)}
+
+
+def run_class() -> dict:
+    folder, roster, entries = _class_roster()
+    n = len(entries)
+    one, two = _speed(folder, roster, n)
     alone = _analyze_alone(entries, folder / "alone", report=True)
     per_clip = one / n
     print(f"  per clip: batch (1 worker) {per_clip:.2f} s, `tennis-coach analyze --report` "
@@ -203,13 +224,18 @@ def _compare_with_alone(folder: Path, entries: pd.DataFrame) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["kernel", "class", "all"])
+    parser.add_argument("what", choices=["kernel", "class", "speed", "all"])
     args = parser.parse_args()
-    results = {}
+    results = {"load_average_before": os.getloadavg()}
     if args.what in ("kernel", "all"):
         results["kernel"] = run_kernel()
     if args.what in ("class", "all"):
         results["class"] = run_class()
+    if args.what == "speed":
+        results["speed"] = run_speed()
+    results["load_average_after"] = os.getloadavg()  # the machine is shared: others' load
+    print(f"  load average (1, 5, 15 min) before {results['load_average_before']}, after "
+          f"{results['load_average_after']}")
     print(f"saved {save_results(f'evaluate_{args.what}', results)}")
 
 

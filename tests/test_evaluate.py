@@ -139,8 +139,9 @@ def test_outputs_on_disk(batch):
     assert not [p for p in outdir.rglob(".*.tmp.*")]
 
 
-def test_changed_options_are_new_keys(batch):
+def test_changed_options_or_program_are_new_keys(batch, monkeypatch):
     folder, path, outdir, first, _ = batch
+    from tennis_coach.evaluation import tasks
     from tennis_coach.evaluation.roster import load_roster
     from tennis_coach.evaluation.tasks import BatchOptions, clip_task
 
@@ -155,3 +156,5 @@ def test_changed_options_are_new_keys(batch):
     moved = type(entry)(entry.line, entry.student, entry.session, copy, entry.stroke,
                         entry.handedness)
     assert clip_task(moved, passive, passive.fingerprint()).key == key  # content, not path
+    monkeypatch.setattr(tasks, "code_digest", lambda: "an edited program")
+    assert clip_task(entry, passive, passive.fingerprint()).key != key

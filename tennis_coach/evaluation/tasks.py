@@ -1,9 +1,10 @@
 """What one clip's analysis depends on: the batch's options, the roster entry, and its key.
 
 A clip's key is a hash of its content and of everything that changes its analysis (the package
-version, the stroke model's and reference library's bytes, the config file's bytes, the mode,
-and the entry's stroke, handedness, slow motion and body mass), so a finished clip is found
-again by any later run with the same inputs, whatever its path or roster line.
+version and its source files, the stroke model's and reference library's bytes, the config
+file's bytes, the mode, and the entry's stroke, handedness, slow motion and body mass), so a
+finished clip is found again by any later run with the same inputs, whatever its path or roster
+line, and an upgraded program computes it anew.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +37,7 @@ class BatchOptions:
         from tennis_coach.classify.training import DEFAULT_MODEL
         from tennis_coach.correction.reference import default_library_path
 
-        return {"version": __version__,
+        return {"version": __version__, "code": code_digest(),
                 "model": file_digest(self.model or DEFAULT_MODEL),
                 "reference": file_digest(self.reference or default_library_path()),
                 "config": None if self.config is None else file_digest(self.config),
@@ -61,6 +63,17 @@ def file_digest(path: str | Path) -> str:
     with open(path, "rb") as handle:
         while chunk := handle.read(CHUNK_BYTES):
             digest.update(chunk)
+    return digest.hexdigest()
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """sha256 of the package's source and config files, in path order."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".toml")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
