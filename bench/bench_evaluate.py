@@ -170,6 +170,26 @@ def run_speed() -> dict:
             "ratio_two_over_one": round(two / one, 3)}
 
 
+def _analyze_in_one_process(clips: pd.DataFrame) -> float:
+    """Wall time of the same analyses and report pages in one process, one after the other
+    (what a worker does, without Dask, hashing or storing): a fresh interpreter, timed from
+    its start."""
+    script = ("import sys, time, pandas as pd\n"
+              "started = time.perf_counter()\n"
+              "import tennis_coach\n"
+              "from tennis_coach.report.html_report import report_html\n"
+              "from tennis_coach.classify.training import load_model\n"
+              "model = load_model()\n"
+              "for row in pd.read_csv(sys.argv[1]).itertuples():\n"
+              "    report_html(tennis_coach.analyze(row.path, model, stroke_class=row.stroke))\n"
+              "print(time.perf_counter() - started)\n")
+    listing = RESULTS / "evaluate_class" / "in_process.csv"
+    clips[["path", "stroke"]].to_csv(listing, index=False)
+    done = subprocess.run([sys.executable, "-c", script, str(listing)], check=True,
+                          capture_output=True, text=True)
+    return float(done.stdout.split()[-1])
+
+
 def run_class() -> dict:
     folder, roster, entries = _class_roster()
     n = len(entries)
@@ -178,6 +198,9 @@ def run_class() -> dict:
     per_clip = one / n
     print(f"  per clip: batch (1 worker) {per_clip:.2f} s, `tennis-coach analyze --report` "
           f"alone {np.mean(alone):.2f} s: overhead {per_clip / np.mean(alone) - 1:+.1%}")
+    loop_s = _analyze_in_one_process(entries)
+    print(f"  the same analyses and pages in one plain process: {loop_s:.1f} s, "
+          f"{loop_s / n:.2f} s per clip: the batch's overhead over it {one / loop_s - 1:+.1%}")
     tables = {d: {name: pd.read_csv(folder / d / name) for name in
                   ("table1_action_correction.csv", "table2_teaching_effect.csv")}
               for d in ("one_worker", "two_workers")}
@@ -197,6 +220,8 @@ def run_class() -> dict:
             "ratio_two_over_one": round(two / one, 3), "batch_per_clip_s": round(per_clip, 3),
             "analyze_alone_mean_s": round(float(np.mean(alone)), 3),
             "overhead": round(per_clip / float(np.mean(alone)) - 1, 4),
+            "one_process_loop_s": round(loop_s, 2),
+            "overhead_over_one_process_loop": round(one / loop_s - 1, 4),
             "same_tables_1_2_workers": same_tables, "equal_to_alone": matches,
             "injected_positive_effect": positive, "injected_students": len(injected),
             "teaching_effect": injected.set_index("student").teaching_effect.to_dict(),
