@@ -93,6 +93,7 @@ def test_folder_roster_sessions_from_names_and_subfolders(tmp_path):
                    ("bob", "2024-05-01", "serve.json"), ("bob", "2024-03-01", "serve.json"),
                    ("cid", "single", "rally.json")}
     assert roster.sessions_of("bob") == ["2024-03-01", "2024-05-01"]
+    assert roster.sessions_of("ann") == ["before", "after"]  # not alphabetical
 
 
 def test_folder_without_student_folders_is_refused(tmp_path):
@@ -106,6 +107,8 @@ def test_session_order():
     assert session_order(["post", "pre", "post"]) == ("pre", "post")
     assert session_order(["2024-06-01", "2024-01-15"]) == ("2024-01-15", "2024-06-01")
     assert session_order(["week 3", "week 1"]) == ("week 3", "week 1")  # roster order
+    assert session_order(["after", "single", "week 2", "before"]) == (
+        "before", "single", "week 2", "after")
 
 
 def test_dataframe_roster(clips):

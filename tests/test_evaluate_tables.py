@@ -113,6 +113,14 @@ def test_clips_table_rows_and_fault_counts(roster_and_records):
     assert list(clips.status[:4]) == ["ok"] * 4 and "not found" in clips.status[4]
     assert clips.scores[1] == "80.0;90.0;85.0" and clips.labels[2] == "forehand"
     assert clips.report[4] == ""
+    assert list(clips.not_scored) == [""] * 5
+    unscored = {"key": "x", "status": "ok", "analysis": {"strokes": [
+        {"label": "serve", "correction": {"status": "not scored", "label": "serve",
+                                          "reason": "no reference for class 'serve'"}}]}}
+    empty = {"key": "y", "status": "ok", "analysis": {"strokes": []}}
+    clips = tables.clips_table(roster, [unscored, empty, None, None, None], [None] * 5)
+    assert list(clips.not_scored[:2]) == ["no reference for class 'serve'", "no stroke found"]
+    assert list(clips.scored[:2]) == [0, 0] and clips.labels[0] == "serve"
     counts = tables.fault_counts(tables.stroke_table(roster, records))
     assert counts.loc["right knee", "whole_stroke"] == 4
     assert counts.loc["right elbow", "backswing"] == 4

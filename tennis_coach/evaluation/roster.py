@@ -8,8 +8,9 @@ per student: clips directly in it take their session from the file name's first 
 clips in a sub-subfolder take that folder's name as session. Every problem is an InputError
 naming the file and line, raised before any clip is analyzed.
 
-Sessions are in teaching order: by date when every session name is an ISO date, before/pre
-before after/post when all are such words, else in the order they first appear.
+Sessions are in teaching order: by date when every session name is an ISO date; otherwise
+before/pre first, after/post last, and any other name in between, in the order they first
+appear.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ HANDEDNESS = ("auto", "right", "left")
 VIDEO_SUFFIXES = {".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 SINGLE_SESSION = "single"
-SESSION_RANK = {"before": 0, "pre": 0, "after": 1, "post": 1}
+SESSION_RANK = {"before": 0, "pre": 0, "after": 2, "post": 2}  # other names: 1
 SESSION_PREFIX = re.compile(r"^(before|after|pre|post|\d{4}-\d{2}-\d{2})(?=[_\-. ])",
                             re.IGNORECASE)
 MIN_BODY_MASS_KG, MAX_BODY_MASS_KG = 20.0, 250.0
@@ -96,9 +97,7 @@ def session_order(sessions: list[str]) -> tuple[str, ...]:
     dates = [_date(s) for s in names]
     if all(d is not None for d in dates):
         return tuple(s for _, s in sorted(zip(dates, names)))
-    if all(s.lower() in SESSION_RANK for s in names):
-        return tuple(sorted(names, key=lambda s: SESSION_RANK[s.lower()]))
-    return tuple(names)
+    return tuple(sorted(names, key=lambda s: SESSION_RANK.get(s.lower(), 1)))  # stable
 
 
 def _date(text: str) -> dt.date | None:

@@ -1,7 +1,8 @@
 """The class tables from the roster and the clips' records (pure functions of both).
 
 - `clips_table`: one row per roster entry: status, strokes found and scored, labels, scores,
-  seconds taken (of the run that computed the clip), and the clip's report page.
+  why strokes were not scored, seconds taken (of the run that computed the clip), and the
+  clip's report page.
 - `table1`: per student, the action-correction score: the mean over the scored strokes of the
   student's last session, the mean of each joint's score over those strokes, and the most
   frequent advice (same phase, joint and direction) with how many strokes got it.
@@ -39,6 +40,7 @@ def clips_table(roster: Roster, records: list[dict[str, Any] | None],
                      "labels": ";".join(s["correction"]["label"] if s["correction"]
                                         else s["label"] for s in strokes),
                      "scores": ";".join(f"{s['correction']['score']:.1f}" for s in scored),
+                     "not_scored": _not_scored(record, strokes),
                      "time_s": None if record is None else record.get("elapsed_s"),
                      "report": report or ""})
     return pd.DataFrame(rows)
@@ -131,6 +133,17 @@ def _strokes(record: dict[str, Any] | None) -> list[dict[str, Any]]:
 
 def _scored(stroke: dict[str, Any]) -> bool:
     return bool(stroke["correction"]) and stroke["correction"]["status"] == "scored"
+
+
+def _not_scored(record: dict[str, Any] | None, strokes: list[dict[str, Any]]) -> str:
+    """Why the clip's strokes were not scored (distinct reasons), or that none was found."""
+    if record is None or record.get("analysis") is None:
+        return ""
+    if not strokes:
+        return "no stroke found"
+    reasons = [s["correction"]["reason"] if s["correction"] else "no correction"
+               for s in strokes if not _scored(s)]
+    return "; ".join(dict.fromkeys(reasons))
 
 
 def _status(entry: RosterEntry, record: dict[str, Any] | None) -> str:

@@ -73,7 +73,7 @@ def _figure(name: str, png: bytes) -> str:
 
 def _clips_table(clips: pd.DataFrame) -> str:
     head = "".join(f"<th>{c}</th>" for c in ("line", "student", "session", "clip", "status",
-                                             "strokes", "scores", "report"))
+                                             "strokes", "scores", "not scored", "report"))
     rows = []
     for row in clips.itertuples(index=False):
         status = "ok" if row.status == "ok" else "bad"
@@ -82,6 +82,7 @@ def _clips_table(clips: pd.DataFrame) -> str:
         rows.append("<tr>" + "".join(_cell(v) for v in (row.line, row.student, row.session,
                                                          row.clip))
                     + f'<td class="{status}">{escape(row.status)}</td>'
-                    + _cell(row.strokes) + _cell(row.scores) + f"<td>{link}</td></tr>")
+                    + "".join(_cell(v) for v in (row.strokes, row.scores, row.not_scored))
+                    + f"<td>{link}</td></tr>")
     return (f'<div class="wide"><table class="data" id="clips"><tr>{head}</tr>'
             + "".join(rows) + "</table></div>")
