@@ -13,23 +13,26 @@ and phase scores, ranked advice, the tracking model's mode and the reference use
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tennis_coach.classify.training import StrokeModel, load_model
 from tennis_coach.correction.chains import StrokeAngles
-from tennis_coach.correction.correct import StrokeCorrection, correct_stroke, correction_dict
+from tennis_coach.correction.config import CorrectionConfig
 from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
-from tennis_coach.correction.target import CorrectionConfig
 from tennis_coach.errors import InputError
 from tennis_coach.features import mirror_pair
-from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.files import output_stem, write_atomic
+from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
+
+if TYPE_CHECKING:
+    from tennis_coach.classify.training import StrokeModel
+    from tennis_coach.correction.correct import StrokeCorrection
 
 UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
 FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside
@@ -55,6 +58,8 @@ class StrokeResult:
     correction: StrokeCorrection | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        from tennis_coach.correction.correct import correction_dict
+
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "correction"}
         out["correction"] = None if self.correction is None else correction_dict(self.correction)
         return out
@@ -118,14 +123,18 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         options = replace(options, slow_motion=slow_motion)
     if not options.slow_motion > 0:
         raise InputError(None, f"slow_motion must be positive, got {options.slow_motion}")
-    stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
     if handedness not in ("auto", "right", "left"):
         raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
     library, reference_name = _library(reference) if correction else (None, "")
     if library is not None and stroke_class is not None and library.get(stroke_class) is None:
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
-    skeleton, _ = load_skeleton(path, options, progress)
+    _check_model_path(model)
+    # the stroke model (scikit-learn) and the tracking model (numba) load while the pose runs
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        loading = pool.submit(_load_models, model, library is not None)
+        skeleton, _ = load_skeleton(path, options, progress)
+        stroke_model, correct_stroke = loading.result()
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     prepared, side = to_right_handed(cleaned, handedness)
@@ -193,6 +202,28 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         uncertain=bool(proba[best] < UNCERTAIN_BELOW),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
+
+
+def _check_model_path(model: Any) -> None:
+    """The cheap part of the model file's checks, before any work (the rest while pose runs)."""
+    if model is not None and not hasattr(model, "predict_proba") and not Path(model).is_file():
+        from tennis_coach.classify.training import RETRAIN
+
+        raise InputError(model, f"model file not found ({RETRAIN})")
+
+
+def _load_models(model: Any, correcting: bool) -> tuple[Any, Any]:
+    """The stroke model, and the correction's entry point with its compiled kernel loaded."""
+    from tennis_coach.classify.training import StrokeModel, load_model
+
+    stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
+    if not correcting:
+        return stroke_model, None
+    from tennis_coach.correction.correct import correct_stroke
+    from tennis_coach.correction.target import warm_up
+
+    warm_up()
+    return stroke_model, correct_stroke
 
 
 def _library(reference: ReferenceLibrary | str | Path | None) -> tuple[ReferenceLibrary, str]:

@@ -211,7 +211,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
 def _cmd_analyze(args: argparse.Namespace) -> None:
     from tennis_coach.analysis import run_analyze_command
-    from tennis_coach.correction.target import load_correction_config
+    from tennis_coach.correction.config import load_correction_config
     from tennis_coach.pipeline import PoseOptions
 
     options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
