@@ -112,6 +112,7 @@ def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfi
             filtered |= did_filter
             points[:, j, axis] = track
     points[..., 2] = np.where(np.isfinite(points[..., 0]), np.maximum(points[..., 2], 0), 0)
+    points = add_derived_joints(points)  # neck and pelvis stay the midpoints of what was cleaned
     report = CleaningReport(n_outliers, n_filled // 2, long_gaps, filtered, n_swapped)
     return sequence.replace(points=points), report
 
