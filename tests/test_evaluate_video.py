@@ -10,6 +10,16 @@ from tennis_coach.evaluation.store import ClipStore
 from tennis_coach.evaluation.synthetic import LIBRARY_NAME, write_synthetic_class
 
 
+def _differences(a, b, path=""):
+    """The paths where two JSON values differ, with both values."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b))
+                for d in _differences(a.get(k), b.get(k), f"{path}.{k}")]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+    return [] if a == b else [(path, a, b)]
+
+
 def test_one_pose_model_per_worker_and_the_same_analysis_as_alone(tmp_path):
     roster = write_synthetic_class(tmp_path / "class", n_students=1, video=True,
                                    one_session_students=0)
@@ -23,6 +33,7 @@ def test_one_pose_model_per_worker_and_the_same_analysis_as_alone(tmp_path):
     for record in records:
         alone = tennis_coach.analyze(record["clip"], handedness="right", reference=library,
                                      stroke_class="forehand")
-        assert record["analysis"] == json.loads(json.dumps(alone.to_dict()))
+        expected = json.loads(json.dumps(alone.to_dict()))
+        assert record["analysis"] == expected, _differences(record["analysis"], expected)[:5]
     entries = pd.read_csv(roster)
     assert list(entries["clip"].str.endswith(".mp4")) == [True, True]

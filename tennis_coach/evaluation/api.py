@@ -105,7 +105,7 @@ def evaluate(roster: str | Path | pd.DataFrame | Roster, outdir: str | Path, *,
 def _check(roster: Roster, options: BatchOptions, workers: int | None) -> None:
     """Every option and every entry's stroke class, before any work."""
     from tennis_coach.correction.reference import load_library
-    from tennis_coach.correction.target import load_correction_config
+    from tennis_coach.correction.config import load_correction_config
     from tennis_coach.evaluation.worker import stroke_model
     from tennis_coach.pipeline import PoseOptions
 

@@ -29,10 +29,10 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
     not the clip's (a bug), which a rerun tries again."""
     from tennis_coach import pipeline
 
-    pipeline.pose_model = reused_pose_model
     started = time.perf_counter()
     record: dict[str, Any] = {"key": task.key, "clip": task.clip, "analysis": None,
                               "report_html": None, "cacheable": True}
+    fresh_model, pipeline.pose_model = pipeline.pose_model, reused_pose_model
     try:
         result = _analyze(task)
         record["analysis"] = result.to_dict()
@@ -43,6 +43,8 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
     except Exception as error:  # one bad clip never stops the batch
         record.update(status=f"internal error: {type(error).__name__}: {error}",
                       cacheable=False)
+    finally:
+        pipeline.pose_model = fresh_model
     record["elapsed_s"] = round(time.perf_counter() - started, 3)
     record["worker_pid"] = os.getpid()
     record["pose_models_loaded"] = POSE_LOADS["count"]
@@ -52,7 +54,7 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
 def _analyze(task: ClipTask) -> Any:
     """`tennis_coach.analyze` with the options `tennis-coach analyze` would give it."""
     from tennis_coach.analysis import analyze
-    from tennis_coach.correction.target import load_correction_config
+    from tennis_coach.correction.config import load_correction_config
     from tennis_coach.pipeline import PoseOptions
 
     options = task.options
