@@ -50,7 +50,7 @@ def _advice(phase, joint, deviation, z, message):
 def _record(key, scores):
     """A clip record as the worker gives it: one scored stroke per (score, advice)."""
     strokes = [{"label": "forehand", "correction": {
-        "status": "scored", "label": "forehand", "score": score,
+        "status": "scored", "reason": "", "label": "forehand", "score": score,
         "joint_scores": {"right knee": score - 10, "right elbow": score}, "advice": advice}}
         for score, advice in scores]
     return {"key": key, "status": "ok", "elapsed_s": 1.0, "analysis": {"strokes": strokes}}
@@ -118,9 +118,11 @@ def test_clips_table_rows_and_fault_counts(roster_and_records):
         {"label": "serve", "correction": {"status": "not scored", "label": "serve",
                                           "reason": "no reference for class 'serve'"}}]}}
     empty = {"key": "y", "status": "ok", "analysis": {"strokes": []}}
-    clips = tables.clips_table(roster, [unscored, empty, None, None, None], [None] * 5)
-    assert list(clips.not_scored[:2]) == ["no reference for class 'serve'", "no stroke found"]
-    assert list(clips.scored[:2]) == [0, 0] and clips.labels[0] == "serve"
+    no_joint = _record("z", [(float("nan"), [])])
+    clips = tables.clips_table(roster, [unscored, empty, no_joint, None, None], [None] * 5)
+    assert list(clips.not_scored[:3]) == ["no reference for class 'serve'", "no stroke found",
+                                          tables.NO_JOINT]
+    assert list(clips.scored[:3]) == [0, 0, 0] and clips.labels[0] == "serve"
     counts = tables.fault_counts(tables.stroke_table(roster, records))
     assert counts.loc["right knee", "whole_stroke"] == 4
     assert counts.loc["right elbow", "backswing"] == 4

@@ -23,6 +23,7 @@ import pandas as pd
 from tennis_coach.evaluation.roster import Roster, RosterEntry
 from tennis_coach.evaluation.teaching import session_change
 
+NO_JOINT = "no score: every joint was left out"
 STROKE_COLUMNS = ["student", "session", "line", "clip", "label", "score", "joint_scores",
                   "advice"]
 
@@ -132,7 +133,10 @@ def _strokes(record: dict[str, Any] | None) -> list[dict[str, Any]]:
 
 
 def _scored(stroke: dict[str, Any]) -> bool:
-    return bool(stroke["correction"]) and stroke["correction"]["status"] == "scored"
+    """Scored with a number (a stroke whose every joint was left out has none)."""
+    correction = stroke["correction"]
+    return (bool(correction) and correction["status"] == "scored"
+            and np.isfinite(correction["score"]))
 
 
 def _not_scored(record: dict[str, Any] | None, strokes: list[dict[str, Any]]) -> str:
@@ -141,7 +145,7 @@ def _not_scored(record: dict[str, Any] | None, strokes: list[dict[str, Any]]) ->
         return ""
     if not strokes:
         return "no stroke found"
-    reasons = [s["correction"]["reason"] if s["correction"] else "no correction"
+    reasons = [(s["correction"]["reason"] or NO_JOINT) if s["correction"] else "no correction"
                for s in strokes if not _scored(s)]
     return "; ".join(dict.fromkeys(reasons))
 
