@@ -257,18 +257,31 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_output_dir(args.output.parent)
 
 
-def _show_warnings(quiet: bool) -> None:
-    """Warnings of the `tennis_coach` logger as one stderr line each; none with --quiet."""
+@contextlib.contextmanager
+def _show_warnings(quiet: bool):
+    """Warnings of the `tennis_coach` logger as one stderr line each (none with --quiet) while
+    the command runs; the logger is given back as it was (`main` may be called in-process)."""
+    saved = (LOGGER.handlers[:], LOGGER.propagate, LOGGER.level)
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("tennis-coach: warning: %(message)s"))
     LOGGER.handlers[:] = [handler]
     LOGGER.propagate = False
     LOGGER.setLevel(logging.ERROR if quiet else logging.WARNING)
+    try:
+        yield
+    finally:
+        LOGGER.handlers[:], LOGGER.propagate = saved[0], saved[1]
+        LOGGER.setLevel(saved[2])
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
-    _show_warnings(args.quiet)
+    with _show_warnings(args.quiet):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, with every failure turned into one line and an exit code."""
     try:
         with (contextlib.redirect_stdout(io.StringIO()) if args.quiet
               else contextlib.nullcontext()):
