@@ -15,7 +15,7 @@ def test_batch_on_an_existing_cluster(tmp_path, capsys):
     roster = write_synthetic_class(tmp_path / "class", n_students=2)
     library = str(roster.parent / LIBRARY_NAME)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
         pids = set(client.run(os.getpid).values())
         assert main(["evaluate", str(roster), "-o", str(tmp_path / "remote"), "--scheduler",
                      cluster.scheduler_address, "--reference", library, "--quiet"]) == 0

@@ -22,7 +22,8 @@ from tennis_coach.evaluation.worker import analyze_clip
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """A client of the cluster at `scheduler`, or of a new local cluster of `workers` single-
-    threaded worker processes (default: one per core), closed at the end."""
+    threaded worker processes (default: one per core; its HTTP server on a free port, so that
+    batches can run side by side), closed at the end."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -31,7 +32,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         return
     n_workers = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
 
