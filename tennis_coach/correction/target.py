@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tennis_coach.control import Admittance, HumanCoupling, TrackingModel, TwoLinkParams, simulate
-from tennis_coach.correction.config import MODES, CorrectionConfig, load_correction_config
+from tennis_coach.correction.config import MODES, CorrectionConfig
 from tennis_coach.control.simulate import SimulationSettings
 from tennis_coach.correction.chains import CHAIN_KIND, CHAINS, CHANNELS, segment_lengths_m
 from tennis_coach.correction.reference import GRID_S, RATE_HZ, fill_unknown
