@@ -30,13 +30,11 @@ from _shared import SHARED_DATA as DATA, RESULTS  # noqa: E402
 from tennis_coach.classify.training import (block_groups, clip_number, discover,  # noqa: E402
                                             load_skeletons)
 from tennis_coach.correction.build import expert_window  # noqa: E402
-from tennis_coach.correction.chains import CHANNELS  # noqa: E402
 from tennis_coach.correction.correct import correct_stroke  # noqa: E402
 from tennis_coach.correction.reference import GRID_S, build_library  # noqa: E402
-from tennis_coach.features import contact_frame  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.pose.sequence import SkeletonSequence  # noqa: E402
-from tennis_coach.segment import stroke_at, strokes_in  # noqa: E402
+from tennis_coach.segment import main_stroke  # noqa: E402
 
 CACHE = Path(".cache")
 FAULT_SIZES_DEG = (0, 5, 10, 20, 30)
@@ -60,10 +58,8 @@ def strokes7() -> tuple[list[str], list[int], list[SkeletonSequence], list[str]]
 def prepare(skeleton: SkeletonSequence):
     """Cleaned right-handed sequence, side, and its main stroke (segmenter, else peak speed)."""
     prepared, side = to_right_handed(clean(skeleton)[0])
-    found = strokes_in(prepared)
-    stroke = (max(found, key=lambda s: s.peak_speed) if found
-              else stroke_at(prepared, contact_frame(prepared)))
-    return prepared, side, stroke, bool(found)
+    stroke, found = main_stroke(prepared)
+    return prepared, side, stroke, found
 
 
 def held_out_libraries(labels, groups, skeletons, paths):
@@ -116,14 +112,11 @@ def inject(skeleton: SkeletonSequence, side: str, joint: str, frames: tuple[int,
     names = skeleton.joint_names
     points = skeleton.points.copy()
     a, b = frames
-    weight = np.zeros(skeleton.n_frames)
-    ramp = 0.5 - 0.5 * np.cos(np.pi * np.arange(1, RAMP_FRAMES + 1) / (RAMP_FRAMES + 1))
-    weight[a:b] = 1.0
-    weight[a:a + RAMP_FRAMES] = ramp[:max(0, min(RAMP_FRAMES, b - a))]
-    weight[max(a, b - RAMP_FRAMES):b] = np.minimum(weight[max(a, b - RAMP_FRAMES):b], ramp[::-1][-(b - max(a, b - RAMP_FRAMES)):])
+    frame = np.arange(skeleton.n_frames)
+    inside = np.minimum(frame - a + 1, b - frame) / (RAMP_FRAMES + 1)  # 1 = a full ramp in
+    weight = 0.5 - 0.5 * np.cos(np.pi * np.clip(inside, 0, 1))  # raised-cosine onset, offset
     column = f"{side}_{joint}_deg"
     before = joint_angles(skeleton)[column].to_numpy()
-    mid = (a + b) // 2
 
     def rotated(sign: float) -> np.ndarray:
         out = points.copy()

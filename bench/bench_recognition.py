@@ -71,7 +71,8 @@ def cmd_cv() -> dict:
     skeletons, labels, groups, paths = strokes7()
     X = pair_matrix(skeletons, OPTIONS.feature_config,
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
-    user, window, confidence, counts = [None] * len(labels), [None] * len(labels), [0.0] * len(labels), [0] * len(labels)
+    n = len(labels)
+    user, window, confidence, counts = [None] * n, [None] * n, [0.0] * n, [0] * n
     for block in np.unique(groups):
         train = groups != block
         estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])

@@ -54,13 +54,18 @@ class StrokeResult:
     probabilities: dict[str, float]
     peak_wrist_speed: float
     phases: list[dict[str, Any]]
-    uncertain: bool = False  # the top class is less than UNCERTAIN_BELOW sure
     correction: StrokeCorrection | None = None
+
+    @property
+    def uncertain(self) -> bool:
+        """The top class is less than `UNCERTAIN_BELOW` sure."""
+        return self.probability < UNCERTAIN_BELOW
 
     def to_dict(self) -> dict[str, Any]:
         from tennis_coach.correction.correct import correction_dict
 
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "correction"}
+        out["uncertain"] = self.uncertain
         out["correction"] = None if self.correction is None else correction_dict(self.correction)
         return out
 
@@ -86,6 +91,11 @@ class AnalysisResult:
                if f.name not in ("strokes", "skeleton")}
         out["strokes"] = [s.to_dict() for s in self.strokes]
         return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write `to_dict()` as JSON, atomically."""
+        write_atomic(path, json.dumps(self.to_dict(), indent=2))
+        return Path(path)
 
     def summary(self) -> str:
         """A few terminal lines: one per stroke, then the file."""
@@ -165,8 +175,7 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
     result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
                      reference=reference, correction=correction, stroke_class=stroke_class)
     stem = output_stem(clip)
-    path = outdir / f"{stem}.analysis.json"
-    write_atomic(path, json.dumps(result.to_dict(), indent=2))
+    path = result.save(outdir / f"{stem}.analysis.json")
     print(result.summary())
     print(f"wrote {path}")
     if report:
@@ -199,7 +208,6 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         index=index, start_frame=span["start_frame"], contact_frame=span["contact_frame"],
         end_frame=span["end_frame"], start_s=span["start_s"], contact_s=span["contact_s"],
         end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
-        uncertain=bool(proba[best] < UNCERTAIN_BELOW),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
 

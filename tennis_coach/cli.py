@@ -54,6 +54,14 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
                 _add_common_options(subparser)
 
 
+def _add_dataset_arguments(parser: argparse.ArgumentParser, clips: str, output: str) -> None:
+    """DATA (class-named subfolders), -o/--output and --cache-dir of `train` and `reference build`."""
+    parser.add_argument("data", type=Path, help=f"folder of class-named subfolders of {clips}")
+    parser.add_argument("-o", "--output", type=Path, required=True, help=output)
+    parser.add_argument("--cache-dir", type=Path, default=Path(".cache"),
+                        help="where pose results of videos are cached (default .cache)")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tennis-coach",
@@ -79,12 +87,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--config", type=Path, default=None, help="TOML file of model parameters")
 
     train = sub.add_parser("train", help="train the stroke classifier on class-named subfolders")
-    train.add_argument("data", type=Path,
-                       help="folder of class-named subfolders of clips or keypoint files")
-    train.add_argument("-o", "--output", type=Path, required=True,
-                       help="model file to write (.skops)")
-    train.add_argument("--cache-dir", type=Path, default=Path(".cache"),
-                       help="where pose results of videos are cached (default .cache)")
+    _add_dataset_arguments(train, "clips or keypoint files", "model file to write (.skops)")
     train.add_argument("--blocks", type=int, default=5,
                        help="CV folds: blocks of consecutive clip numbers per class (default 5)")
     train.add_argument("--particles", type=int, default=10, help="PSO particles (default 10)")
@@ -151,12 +154,8 @@ def _build_parser() -> argparse.ArgumentParser:
     reference_sub = reference.add_subparsers(dest="reference_command", required=True)
     build = reference_sub.add_parser(
         "build", help="build a reference library from class subfolders of expert clips")
-    build.add_argument("data", type=Path,
-                       help="folder of class-named subfolders of expert clips or keypoint files")
-    build.add_argument("-o", "--output", type=Path, required=True,
-                       help="library file to write (.json); its card goes beside it (.card.md)")
-    build.add_argument("--cache-dir", type=Path, default=Path(".cache"),
-                       help="where pose results of videos are cached (default .cache)")
+    _add_dataset_arguments(build, "expert clips or keypoint files",
+                           "library file to write (.json); its card goes beside it (.card.md)")
     _add_common_options(parser)
     return parser
 

@@ -15,7 +15,6 @@ from pathlib import Path
 from tennis_coach.analysis import AnalysisResult, analyze
 from tennis_coach.correction.build import expert_window
 from tennis_coach.correction.reference import ReferenceLibrary, build_library
-from tennis_coach.files import write_atomic
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 
 EXPERT_VARIANTS = [StrokeParams(swing_scale=swing, knee_scale=knee, position=(x, 0.5), seed=k)
@@ -44,7 +43,7 @@ def run_demo(outdir: Path, progress: bool = True) -> dict[str, AnalysisResult]:
         paths = write_clip(render_stroke(params), outdir / name)
         result = analyze(paths["video"], handedness="right", reference=library,
                          stroke_class="forehand", progress=progress)
-        write_atomic(outdir / f"{name}.analysis.json", _json(result))
+        result.save(outdir / f"{name}.analysis.json")
         results[name] = result
         print(result.summary())
     good, faulty = (_score(results[k]) for k in ("good_forehand", "stiff_knees_forehand"))
@@ -57,9 +56,3 @@ def _score(result: AnalysisResult) -> float:
     scored = [s.correction.assessment.score for s in result.strokes
               if s.correction is not None and s.correction.scored]
     return max(scored) if scored else float("nan")
-
-
-def _json(result: AnalysisResult) -> str:
-    import json
-
-    return json.dumps(result.to_dict(), indent=2)

@@ -31,7 +31,7 @@ import pandas as pd
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.signal import find_peaks, peak_prominences
 
-from tennis_coach.features import body_frame, prepare
+from tennis_coach.features import body_frame, contact_frame, prepare
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -100,9 +100,9 @@ def find_strokes(sequence: SkeletonSequence, handedness: str = "auto",
 def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
                ) -> list[Stroke]:
     """Strokes of a sequence already cleaned and made right-handed (`features.prepare`)."""
-    speed = smoothed_speed(prepared, config)
+    index, wrist = _wrist_path(prepared, config)
+    speed = _smoothed_speed(prepared, index, wrist, config)
     contacts = [int(c) for c in contact_frames(speed, prepared.fps, config)]
-    wrist = body_frame(prepared)[:, JOINT_INDEX[tracked_wrist(prepared, config)]]
     strokes = []
     for k, contact in enumerate(contacts):
         lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
@@ -114,8 +114,8 @@ def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig
 def stroke_at(prepared: SkeletonSequence, contact: int,
               config: SegmentConfig = SegmentConfig()) -> Stroke:
     """The stroke around a known contact frame position (e.g. in a one-stroke clip)."""
-    speed = smoothed_speed(prepared, config)
-    wrist = body_frame(prepared)[:, JOINT_INDEX[tracked_wrist(prepared, config)]]
+    index, wrist = _wrist_path(prepared, config)
+    speed = _smoothed_speed(prepared, index, wrist, config)
     return _stroke(speed, wrist, contact, 0, len(speed) - 1, prepared.fps, config)
 
 
@@ -128,6 +128,17 @@ def tracked_wrist(prepared: SkeletonSequence, config: SegmentConfig = SegmentCon
     return "left_wrist" if hidden and seen["left_wrist"] > seen["right_wrist"] else "right_wrist"
 
 
+def main_stroke(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
+                ) -> tuple[Stroke, bool]:
+    """The stroke of a one-stroke clip: the most prominent one the segmenter finds, else the
+    stroke around the hitting wrist's peak speed (a volley too slow to count); and whether the
+    segmenter found it."""
+    strokes = strokes_in(prepared, config)
+    if strokes:
+        return max(strokes, key=lambda s: s.peak_speed), True
+    return stroke_at(prepared, contact_frame(prepared), config), False
+
+
 def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()
                    ) -> np.ndarray:
     """(T,) hitting (`tracked_wrist`) wrist speed in torso lengths per second, gaps filled,
@@ -138,10 +149,20 @@ def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentCo
     motion a one-frame jump would otherwise make a speed peak as high as a real stroke's); the
     speed is then Gaussian-smoothed (`smooth_s`).
     """
+    return _smoothed_speed(prepared, *_wrist_path(prepared, config), config)
+
+
+def _wrist_path(prepared: SkeletonSequence, config: SegmentConfig) -> tuple[int, np.ndarray]:
+    """Joint index of the `tracked_wrist` and its (T, 2) body-frame path."""
+    index = JOINT_INDEX[tracked_wrist(prepared, config)]
+    return index, body_frame(prepared)[:, index]
+
+
+def _smoothed_speed(prepared: SkeletonSequence, index: int, wrist: np.ndarray,
+                    config: SegmentConfig) -> np.ndarray:
     fps = prepared.fps
-    wrist_index = JOINT_INDEX[tracked_wrist(prepared, config)]
-    wrist = body_frame(prepared)[:, wrist_index]
-    wrist[prepared.confidence[:, wrist_index] < config.min_confidence] = np.nan
+    wrist = wrist.copy()
+    wrist[prepared.confidence[:, index] < config.min_confidence] = np.nan
     wrist = pd.DataFrame(wrist).interpolate(limit_direction="both").fillna(0.0).to_numpy()
     window = 2 * int(config.smooth_s * fps) + 1
     wrist = median_filter(wrist, size=(window, 1), mode="nearest")

@@ -38,7 +38,7 @@ from tqdm import tqdm
 from tennis_coach.classify.ensemble import StrokeEnsemble
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.errors import InputError, warn
-from tennis_coach.features import FeatureConfig, contact_frame, pair_matrix, prepare
+from tennis_coach.features import FeatureConfig, pair_matrix, prepare
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
@@ -481,15 +481,9 @@ def stroke_contacts(skeletons: Sequence[SkeletonSequence],
                     config: FeatureConfig = FeatureConfig()) -> list[int]:
     """The contact of each one-stroke clip as `analyze` finds it (the segmenter's most prominent
     stroke, else the wrist's peak speed), so the model learns the windows it will be given."""
-    from tennis_coach.segment import strokes_in
+    from tennis_coach.segment import main_stroke
 
-    contacts = []
-    for skeleton in skeletons:
-        prepared = prepare(skeleton, "auto", config)
-        strokes = strokes_in(prepared)
-        contacts.append(max(strokes, key=lambda s: s.peak_speed).contact if strokes
-                        else contact_frame(prepared, config))
-    return contacts
+    return [main_stroke(prepare(skeleton, "auto", config))[0].contact for skeleton in skeletons]
 
 
 def _check_class_sizes(dataset: StrokeDataset, n_blocks: int) -> None:

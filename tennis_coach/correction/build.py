@@ -1,9 +1,8 @@
 """`tennis-coach reference build`: an expert reference library from a folder of class subfolders.
 
 Every clip (video or keypoint file; videos go through the pose cache of `train`) is cleaned,
-made right-handed (handedness detected), and its stroke found: the most prominent one
-`segment.strokes_in` finds, or, when the segmenter finds none (a slow volley), the stroke around
-the hitting wrist's peak speed (`features.contact_frame`). Its `StrokeWindow` joins its class.
+made right-handed (handedness detected), and its stroke found (`segment.main_stroke`). Its
+`StrokeWindow` joins its class.
 """
 
 from __future__ import annotations
@@ -19,10 +18,9 @@ from tennis_coach.correction.reference import (MIN_EXPERTS, ReferenceLibrary, St
                                                build_library)
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
-from tennis_coach.features import contact_frame
 from tennis_coach.kinematics import KinematicsConfig, clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import SegmentConfig, stroke_at, strokes_in
+from tennis_coach.segment import SegmentConfig, main_stroke
 
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
 
@@ -33,9 +31,7 @@ def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str 
     """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps)."""
     cleaned, _ = clean(skeleton, kinematics)
     prepared, side = to_right_handed(cleaned, handedness)
-    strokes = strokes_in(prepared, segment)
-    stroke = (max(strokes, key=lambda s: s.peak_speed) if strokes
-              else stroke_at(prepared, contact_frame(prepared), segment))
+    stroke, _ = main_stroke(prepared, segment)
     angles = StrokeAngles.from_skeleton(prepared, side)
     return StrokeWindow.around(angles, stroke, prepared.fps, source)
 

@@ -60,6 +60,11 @@ SEGMENTS = {"leg": (("right_hip", "right_knee"), ("right_knee", "right_ankle")),
             "arm": (("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"))}
 LEFT_SEGMENTS = (("left_hip", "left_knee"), ("left_knee", "left_ankle"))
 MIN_CONFIDENCE = 0.3
+# Winter's proportions of the standing height H (as in `synth`): trunk (hip to shoulder joints)
+# 0.288 H; thigh 0.245, shank 0.246, upper arm 0.186, forearm 0.146 H, here over the trunk.
+TRUNK_HEIGHT_FRACTION = 0.288
+NOMINAL_SEGMENTS_TORSO = {"leg": (0.245 / 0.288, 0.246 / 0.288),
+                          "arm": (0.186 / 0.288, 0.146 / 0.288)}
 
 
 def body_side(channel: str, handedness: str) -> str:
@@ -119,16 +124,17 @@ class StrokeAngles:
 
 
 def segment_lengths_m(prepared: SkeletonSequence, kind: str, left: bool = False,
-                      torso_m: float = 0.504) -> tuple[float, float]:
+                      body_height_m: float = 1.75) -> tuple[float, float]:
     """Proximal and distal segment lengths of a chain in metres, scaled from the skeleton.
 
     Projected lengths shrink when a segment points at the camera, so each is its 90th
     percentile over the frames, in torso lengths (neck to pelvis, 90th percentile), times
-    `torso_m` (0.288 of a 1.75 m standing height, Winter's proportions); each is kept within
-    0.6-1.4 times its proportion of that height, so a badly seen limb stays plausible.
+    the trunk's length in metres (`TRUNK_HEIGHT_FRACTION` of the standing height); each is kept
+    within 0.6-1.4 times its proportion of that height, so a badly seen limb stays plausible.
     """
     pairs = LEFT_SEGMENTS if (left and kind == "leg") else SEGMENTS[kind]
     torso = _p90_length(prepared, "neck", "pelvis")
+    torso_m = TRUNK_HEIGHT_FRACTION * body_height_m
     nominal = NOMINAL_SEGMENTS_TORSO[kind]
     lengths = []
     for (a, b), expected in zip(pairs, nominal):
@@ -137,12 +143,6 @@ def segment_lengths_m(prepared: SkeletonSequence, kind: str, left: bool = False,
                                                                         1.4 * expected))
         lengths.append(ratio * torso_m)
     return lengths[0], lengths[1]
-
-
-# Winter's segment lengths over the trunk length (0.288 H): thigh 0.245, shank 0.246,
-# upper arm 0.186, forearm 0.146 of the standing height H.
-NOMINAL_SEGMENTS_TORSO = {"leg": (0.245 / 0.288, 0.246 / 0.288),
-                          "arm": (0.186 / 0.288, 0.146 / 0.288)}
 
 
 def _p90_length(prepared: SkeletonSequence, a: str, b: str) -> float:

@@ -3,12 +3,12 @@
 The student's `StrokeWindow` is aligned to the class reference (contact on contact, DTW inside
 each half: `reference.align`), which gives the reference median and spread on the student's
 own time axis and the reference's phases in the student's time. Deviation = theta_h - theta_e
-(student minus reachable target) in degrees of the control convention, normalised by the expert
-spread at that instant. It is split in two: the whole-stroke offset (its median over the stroke,
-per channel, against the experts' offset spread) and the local deviation left in each phase
-(against the experts' local spread at that instant, z). Channels whose measurement is unreliable in this stroke (known in
-under `MIN_VALID_FRACTION` of the window, or jumping more than `MAX_STEP_DEG` between samples)
-are dropped with the reason. Timing: each phase's duration in the student's time over the
+(student minus reachable target) in degrees of the control convention, split in two: the
+whole-stroke offset (its median over the stroke, per channel, against the experts' offset
+spread) and the local deviation left in each phase (against the experts' local spread at that
+instant, z). Channels whose measurement is unreliable in this stroke (known in under
+`MIN_VALID_FRACTION` of the window, or jumping more than `MAX_STEP_DEG` between samples) are
+dropped with the reason. Timing: each phase's duration in the student's time over the
 reference's (from the DTW path).
 """
 
@@ -19,8 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tennis_coach.correction.chains import CHANNELS
-from tennis_coach.correction.reference import (ClassReference, StrokeWindow, align, inverse,
-                                               phase_spans, warp)
+from tennis_coach.correction.reference import ClassReference, StrokeWindow, align, inverse, warp
 
 MIN_VALID_FRACTION = 0.6
 MAX_STEP_DEG = 40.0

@@ -9,14 +9,13 @@ import numpy as np
 
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
 from tennis_coach.correction.compare import Deviation, align_student, deviation
-from tennis_coach.correction.reference import GRID_S, ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.reference import GRID_S, TIME_NORM, ReferenceLibrary, StrokeWindow
 from tennis_coach.correction.scoring import Assessment, assess
 from tennis_coach.correction.target import CorrectionConfig, Targets, reachable_targets
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import Stroke
 
-MIN_WINDOW_FRACTION = 0.5
-GRID_TIME_NORM = np.where(GRID_S < 0, GRID_S / -GRID_S[0], GRID_S / GRID_S[-1])  # of the grid that must lie inside the clip with a skeleton
+MIN_WINDOW_FRACTION = 0.5  # of the grid that must lie inside the clip with a skeleton
 
 
 @dataclass(frozen=True)
@@ -72,12 +71,12 @@ def correction_dict(correction: StrokeCorrection) -> dict[str, Any]:
         return out
     out.update(correction.assessment.to_dict())
     dev = correction.deviation
-    out["phases"] = {name: [round(float(GRID_TIME_NORM[a]), 4),
-                            round(float(GRID_TIME_NORM[min(b, len(GRID_S)) - 1]), 4)]
+    out["phases"] = {name: [round(float(TIME_NORM[a]), 4),
+                            round(float(TIME_NORM[min(b, len(GRID_S)) - 1]), 4)]
                      for name, (a, b) in dev.phases.items()}
     out["duration_ratio"] = dev.duration_ratio
     out["curves"] = {
-        "time_norm": _json_values(GRID_TIME_NORM),
+        "time_norm": _json_values(TIME_NORM),
         **{channel: {"student_deg": _json_values(dev.student_deg[:, c]),
                      "target_deg": _json_values(dev.target_deg[:, c]),
                      "reference_deg": _json_values(dev.reference_deg[:, c]),

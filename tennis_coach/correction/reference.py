@@ -17,6 +17,7 @@ smoothed over time). It is saved as JSON (a data format: loading runs no code).
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,7 @@ BEFORE_S = 1.0
 AFTER_S = 0.6
 GRID_S = np.arange(-round(BEFORE_S * RATE_HZ), round(AFTER_S * RATE_HZ) + 1) / RATE_HZ
 CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
+TIME_NORM = np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)  # -1 start, 0 contact, 1 end
 SPREAD_FLOOR_DEG = 5.0
 MIN_EXPERTS = 3  # a sample with fewer experts behind it has no reference
 DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
@@ -48,7 +50,6 @@ class StrokeWindow:
 
     angle_deg: np.ndarray  # (N, C)
     phase_starts_s: dict[str, float]
-    handedness: str
     source: str = ""
 
     @classmethod
@@ -64,7 +65,7 @@ class StrokeWindow:
             columns.append(_interp_valid(positions, frames, values))
         starts = {phase.name: round((phase.start - stroke.contact) / fps, 4)
                   for phase in stroke.phases}
-        return cls(np.column_stack(columns), starts, angles.handedness, source)
+        return cls(np.column_stack(columns), starts, source)
 
 
 @dataclass(frozen=True)
@@ -79,11 +80,6 @@ class ClassReference:
     offset_spread_deg: np.ndarray  # (C,) spread of the experts' whole-stroke offsets
     sources: tuple[str, ...] = ()
     channels: tuple[str, ...] = CHANNELS
-
-    @property
-    def time_norm(self) -> np.ndarray:
-        """(N,) normalised time: -1 at the window's start, 0 at contact, 1 at its end."""
-        return np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)
 
     def phase_index(self) -> dict[str, tuple[int, int]]:
         """[start, stop) grid samples of each phase of the template."""
@@ -321,14 +317,10 @@ def _channel_scale(stack: np.ndarray) -> np.ndarray:
 
 
 def _nanmedian(stack: np.ndarray) -> np.ndarray:
-    """Median over the first axis ignoring NaN, NaN where every value is NaN (no warning)."""
-    sorted_ = np.sort(stack, axis=0)
-    count = np.isfinite(stack).sum(axis=0)
-    lo = np.clip((count - 1) // 2, 0, None)
-    hi = np.clip(count // 2, 0, None)
-    low = np.take_along_axis(sorted_, lo[None], axis=0)[0]
-    high = np.take_along_axis(sorted_, hi[None], axis=0)[0]
-    return np.where(count > 0, (low + high) / 2, np.nan)
+    """Median over the first axis ignoring NaN; NaN, without a warning, where all are NaN."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)
+        return np.nanmedian(stack, axis=0)
 
 
 def _interp_valid(positions: np.ndarray, frames: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -171,11 +171,9 @@ def _advice(priority: int, cell: Cell, handedness: str) -> Advice:
     joint = body_side(cell.channel, handedness)
     above, below = DIRECTION_WORDS[_kind(cell.channel)]
     state, fix = above if cell.mean_deviation > 0 else below
-    message = (f"{phase}: {joint} {abs(cell.mean_deviation):.0f} deg {state} than the target, "
-               f"{fix}")
-    if _kind(cell.channel) in ("lean", "tilt"):
-        message = (f"{phase}: {joint} {abs(cell.mean_deviation):.0f} deg {state} than the "
-                   f"target: {fix}")
+    joins = ":" if _kind(cell.channel) in ("lean", "tilt") else ","  # their fixes are sentences
+    message = (f"{phase}: {joint} {abs(cell.mean_deviation):.0f} deg {state} than the "
+               f"target{joins} {fix}")
     return Advice(priority, joint, cell.channel, cell.phase, "angle", cell.mean_deviation, "deg",
                   cell.mean_z, message)
 

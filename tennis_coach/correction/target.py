@@ -46,18 +46,18 @@ def reachable_targets(reference_deg: np.ndarray, student_deg: np.ndarray,
     """Simulate every chain in both modes; inputs are (N, C) degrees on `GRID_S` (NaN allowed)."""
     reference = fill_unknown(reference_deg, student_deg)
     human = fill_unknown(student_deg, reference)
-    torso_m = 0.288 * config.body_height_m
-    plants, refs, humans, admittances = [], [], [], []
-    for mode in MODES:
-        for chain, joints in CHAINS.items():
-            kind = CHAIN_KIND[chain]
-            lengths = segment_lengths_m(prepared, kind, left=chain == "left_leg", torso_m=torso_m)
-            plants.append(TwoLinkParams.from_segments(lengths, config.body_mass_kg, kind))
-            columns = [CHANNELS.index(j) for j in joints]
-            refs.append(np.radians(reference[:, columns]))
-            humans.append(np.radians(human[:, columns]))
-            admittances.append(config.admittance(mode))
-    table = np.array(admittances)  # (batch, 3): M, B, K per trajectory, same for both joints
+    plants, refs, humans = [], [], []
+    for chain, joints in CHAINS.items():
+        kind = CHAIN_KIND[chain]
+        lengths = segment_lengths_m(prepared, kind, left=chain == "left_leg",
+                                    body_height_m=config.body_height_m)
+        plants.append(TwoLinkParams.from_segments(lengths, config.body_mass_kg, kind))
+        columns = [CHANNELS.index(j) for j in joints]
+        refs.append(np.radians(reference[:, columns]))
+        humans.append(np.radians(human[:, columns]))
+    # the batch is mode-major: every chain in passive mode, then every chain in active mode
+    plants, refs, humans = plants * len(MODES), refs * len(MODES), humans * len(MODES)
+    table = np.array([config.admittance(mode) for mode in MODES for _ in CHAINS])  # M, B, K
     model = TrackingModel.for_chain(
         TwoLinkParams.stack(plants), disturbance=None,
         admittance=Admittance(inertia_kgm2=np.repeat(table[:, :1], 2, axis=1),

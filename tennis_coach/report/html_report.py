@@ -2,7 +2,7 @@
 
 The page opens offline: its style is inline and its plots are PNGs (matplotlib, Agg) inlined as
 base64 `data:` URIs. Every text taken from the analysis is escaped. Plots are on the normalised
-time of the correction (`GRID_TIME_NORM`: -1 = the grid's start, 0 = contact, 1 = its end), one
+time of the correction (`TIME_NORM`: -1 = the grid's start, 0 = contact, 1 = its end), one
 small panel per channel: the student's curve, the target theta_e, the expert band (reference +-
 spread) and the phases (in the student's time) shaded and labelled.
 """
@@ -19,7 +19,7 @@ import numpy as np
 
 from tennis_coach import __version__
 from tennis_coach.correction.chains import CHANNELS, body_side
-from tennis_coach.correction.correct import GRID_TIME_NORM
+from tennis_coach.correction.reference import TIME_NORM
 from tennis_coach.correction.reference import GRID_S
 from tennis_coach.correction.scoring import PHASE_WORDS
 from tennis_coach.files import write_atomic
@@ -183,7 +183,7 @@ def _chain_png(channels: tuple[str, ...], dev: "Deviation", handedness: str) -> 
 def _panel(ax, channel: str, dev: "Deviation", handedness: str) -> None:
     """One channel's curves over normalised time, the phases shaded and labelled."""
     c = CHANNELS.index(channel)
-    t = GRID_TIME_NORM
+    t = TIME_NORM
     reference, spread = dev.reference_deg[:, c], dev.spread_deg[:, c]
     for name, (start, stop) in dev.phases.items():
         a, b = t[start], t[min(stop, len(t) - 1)]
