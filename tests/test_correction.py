@@ -277,3 +277,19 @@ def test_shipped_library_has_every_strokes7_class():
     assert library.classes == ["b_slice", "b_volley", "backhand", "f_volley", "forehand",
                                "serve", "smash"]
     assert all(len(r.sources) == 20 for r in library.references.values())
+
+
+def test_a_fast_swing_is_kept_and_a_spike_or_a_flip_is_left_out():
+    from tennis_coach.correction.compare import unreliable_channels
+
+    angles = np.tile(np.linspace(0, 40, N)[:, None], (1, C))
+    elbow, knee, tilt = (CHANNELS.index(c) for c in ("elbow", "right_knee", "shoulder_tilt"))
+    angles[20:24, elbow] = [60, 130, 170, 175]  # extends by 70 then 40 deg in 1/30 s: a serve
+    angles[24:, elbow] = 175
+    angles[30, knee] += 60  # one frame off and back: a pose glitch
+    angles[35:, tilt] -= 170  # the shoulder line flips through the vertical
+    reasons = unreliable_channels(angles)
+    assert "elbow" not in reasons
+    assert "a spike of" in reasons["right_knee"]
+    assert "a jump of 1" in reasons["shoulder_tilt"]
+    assert set(reasons) == {"right_knee", "shoulder_tilt"}

@@ -7,8 +7,9 @@ own time axis and the reference's phases in the student's time. Deviation = thet
 whole-stroke offset (its median over the stroke, per channel, against the experts' offset
 spread) and the local deviation left in each phase (against the experts' local spread at that
 instant, z). Channels whose measurement is unreliable in this stroke (known in under
-`MIN_VALID_FRACTION` of the window, or jumping more than `MAX_STEP_DEG` between samples) are
-dropped with the reason. Timing: each phase's duration in the student's time over the
+`MIN_VALID_FRACTION` of the window; a spike, out and back by more than `SPIKE_DEG`; or a jump of
+more than `MAX_STEP_DEG` between two samples, faster than any joint moves) are dropped with the
+reason. A fast swing (an elbow extending by 60-110 deg in 1/30 s in a serve) is not a spike. Timing: each phase's duration in the student's time over the
 reference's (from the DTW path).
 """
 
@@ -22,7 +23,8 @@ from tennis_coach.correction.chains import CHANNELS
 from tennis_coach.correction.reference import ClassReference, StrokeWindow, align, inverse, warp
 
 MIN_VALID_FRACTION = 0.6
-MAX_STEP_DEG = 40.0
+SPIKE_DEG = 40.0  # a sample this far from both neighbours, the same way, is a pose glitch
+MAX_STEP_DEG = 150.0  # per 1/30 s (4500 deg/s): a line flipping or sides mixed up, not a joint
 TIMED_PHASES = ("backswing", "forward_swing", "follow_through")
 
 
@@ -110,8 +112,14 @@ def unreliable_channels(student_deg: np.ndarray) -> dict[str, str]:
             reasons[channel] = (f"measured in only {known.mean():.0%} of the stroke "
                                 f"(joint hidden or pose unsure)")
             continue
-        steps = np.abs(np.diff(values))
-        if np.nanmax(steps, initial=0.0) > MAX_STEP_DEG:
-            reasons[channel] = (f"unsteady measurement (jumps of {np.nanmax(steps):.0f} deg "
-                                f"between frames)")
+        step = np.diff(values)
+        spikes = ((np.abs(step[:-1]) > SPIKE_DEG) & (np.abs(step[1:]) > SPIKE_DEG)
+                  & (np.sign(step[:-1]) != np.sign(step[1:])))
+        largest = np.nanmax(np.abs(step), initial=0.0)
+        if spikes.any():
+            size = np.nanmax(np.minimum(np.abs(step[:-1]), np.abs(step[1:]))[spikes])
+            reasons[channel] = f"unsteady measurement (a spike of {size:.0f} deg)"
+        elif largest > MAX_STEP_DEG:
+            reasons[channel] = (f"unsteady measurement (a jump of {largest:.0f} deg between "
+                                f"frames)")
     return reasons
