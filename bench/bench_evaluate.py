@@ -7,8 +7,10 @@ batch across cores.
     python bench/bench_evaluate.py speed    # only the 1 vs 2 workers figure of `class`
 
 The class: 14 strokes7 professionals (2 clips per class) are the students; their "before"
-session is the keypoint file of their clip with both knees and elbows bent or straightened by
-FAULT_DEG over the whole clip (`bench_correction.inject`), their "after" session the real video;
+session is the keypoint file of their clip with both knees and both hips moved by FAULT_DEG over
+the whole clip (`bench_correction.inject`), each further away from the expert target where its
+measured offset says which way that is (the other way when that would fold the joint through
+straight), their "after" session the real video;
 the 6 THETIS amateur clips are one-session students. Clip files derived from the data are
 written under bench/results/ (never committed).
 """
@@ -85,18 +87,17 @@ def run_kernel() -> dict:
 
 def build_class(folder: Path) -> Path:
     """The roster of the real-data class (see the module's docstring)."""
-    from bench_correction import inject
-
     from tennis_coach.classify.training import cached_skeleton
+    from tennis_coach.correction.reference import load_library
     from tennis_coach.evaluation.synthetic import write_roster
 
     data = require_shared_data()
-    rows = []
+    rows, library = [], load_library()
     for label in sorted(p.name for p in (data / "strokes7").iterdir() if p.is_dir()):
         for number in STROKES7_NUMBERS:
             clip = data / "strokes7" / label / f"{label}{number}.mp4"
             skeleton = cached_skeleton(clip, ROOT / ".cache")
-            faulted = _inject_faults(inject, skeleton)
+            faulted = _inject_faults(skeleton, label, library)
             before = folder / f"{clip.stem}_faulted.keypoints.json"
             faulted.save(before)
             student = f"pro_{clip.stem}"
@@ -112,11 +113,26 @@ def build_class(folder: Path) -> Path:
     return write_roster(folder / "roster.csv", rows)
 
 
-def _inject_faults(inject, skeleton):
-    """Both knees and elbows off by FAULT_DEG for the whole clip (either direction)."""
+def _inject_faults(skeleton, label: str, library):
+    """Both knees and hips FAULT_DEG further from the target for the whole clip (see the
+    module's docstring). The legs, not the arms: a rotated forearm moves the wrist, whose path
+    the segmenter follows, so the "before" stroke would be found at another contact."""
+    from bench_correction import FAULT_JOINTS, inject, score
+
+    from tennis_coach.correction.chains import CHANNELS
+    from tennis_coach.kinematics import clean, to_right_handed
+
+    clean_run, _ = score(skeleton, label, library)
+    hitting = to_right_handed(clean(skeleton)[0])[1]
     for side in ("right", "left"):
-        for joint in ("knee", "elbow"):
-            for direction in (-1.0, 1.0):
+        for joint in ("hip", "knee"):
+            _, _, channel, flex_sign = FAULT_JOINTS[joint]
+            if side != hitting:
+                channel = channel.replace("right_", "left_")
+            offset = (clean_run.deviation.offset_deg[CHANNELS.index(channel)]
+                      if channel and clean_run.scored else np.nan)
+            away = np.sign(offset) * flex_sign if np.isfinite(offset) and offset else 1.0
+            for direction in (away, -away):
                 moved = inject(skeleton, side, joint, (0, skeleton.n_frames), FAULT_DEG,
                                direction)
                 if moved is not None:

@@ -169,9 +169,34 @@ def foreground(config=None) -> dict:
     return {"iou_per_clip": per_clip, "iou_median": overall}
 
 
-def bare_loop(clip: Path) -> tuple[float, float]:
-    """OpenCV decoding plus MediaPipe on full frames: (frames per second with the model
-    loading, frames per second of the loop alone)."""
+BARE_LOOP = """
+import sys, cv2
+from tennis_coach.pose.mediapipe_backend import BlazePose
+capture = cv2.VideoCapture(sys.argv[1])
+with BlazePose() as pose:
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        pose.process(image)
+"""
+CORE = 1  # every timed process is pinned to this one core
+
+
+def _timed_process(command: list[str]) -> float:
+    """Wall time of a fresh process from start to exit, pinned to one core."""
+    import os
+    import subprocess
+
+    started = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL,
+                   preexec_fn=lambda: os.sched_setaffinity(0, {CORE}))
+    return time.perf_counter() - started
+
+
+def bare_loop(clip: Path) -> float:
+    """Frames per second of OpenCV decoding plus MediaPipe on full frames, model loading
+    included, in this process (imports warm)."""
     import cv2
 
     from tennis_coach.pose.mediapipe_backend import BlazePose
@@ -180,52 +205,71 @@ def bare_loop(clip: Path) -> tuple[float, float]:
     capture = cv2.VideoCapture(str(clip))
     n = 0
     with BlazePose() as pose:
-        loop_started = time.perf_counter()
         while True:
             ok, image = capture.read()
             if not ok:
                 break
             pose.process(image)
             n += 1
-        ended = time.perf_counter()
-    return n / (ended - started), n / (ended - loop_started)
+    return n / (time.perf_counter() - started)
 
 
-def pose_command(clip: Path, outdir: Path) -> tuple[float, float]:
-    """`tennis-coach pose` (without --video): (frames per second of the whole command, of its
-    frame loop as its summary reports it)."""
+def pose_command(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> float:
+    """Frames per second of the whole `tennis-coach pose` command (without --video) in this
+    process (imports warm): model loading, frame loop, cleaning, every output file."""
     import contextlib
     import io
-    import json
 
     from tennis_coach.cli import main
     from tennis_coach.video import probe
 
     started = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["pose", str(clip), "-o", str(outdir), "--quiet"]) == 0
-    whole = probe(clip).n_frames / (time.perf_counter() - started)
-    summary = json.loads((outdir / f"{clip.stem}.summary.json").read_text())
-    return whole, summary["frames_per_s"]
+        assert main(["pose", str(clip), "-o", str(outdir), "--quiet", *options]) == 0
+    return probe(clip).n_frames / (time.perf_counter() - started)
+
+
+def bare_loop_process(clip: Path) -> float:
+    """`bare_loop` as a whole fresh process pinned to one core (its imports counted)."""
+    from tennis_coach.video import probe
+
+    return probe(clip).n_frames / _timed_process([sys.executable, "-c", BARE_LOOP, str(clip)])
+
+
+def pose_process(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> float:
+    """`pose_command` as a whole fresh `tennis-coach pose` process pinned to one core."""
+    from tennis_coach.video import probe
+
+    return probe(clip).n_frames / _timed_process(
+        [sys.executable, "-m", "tennis_coach.cli", "pose", str(clip), "-o", str(outdir),
+         "--quiet", *options])
 
 
 def speed_ratio(clip: Path, repeats: int) -> dict:
-    """Medians over interleaved runs of our frames per second over the bare loop's."""
+    """Medians over interleaved runs of our frame rate over the bare loop's: the whole command
+    in this process (imports warm, as issues 2 and 10 measured it), with the crop and with
+    --no-crop; and fresh processes on one core (every import counted)."""
     import tempfile
 
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        pose_command(clip, Path(tmp))  # warm-up (imports, model files in the page cache)
+        out = Path(tmp)
+        pose_command(clip, out)  # warm-up (imports, model files and the clip in the page cache)
         for _ in range(repeats):
-            runs.append((bare_loop(clip), pose_command(clip, Path(tmp))))
-    whole = [ours[0] / bare[0] for bare, ours in runs]
-    loop = [ours[1] / bare[1] for bare, ours in runs]
-    print(f"{clip.name}: whole command / bare loop with model loading: median ratio "
-          f"{np.median(whole):.3f}; frame loop / bare frame loop: {np.median(loop):.3f} "
-          f"({repeats} interleaved runs; bare {np.median([b[0] for b, _ in runs]):.1f} fps)")
-    return {"runs": runs, "whole_command_ratio_median": float(np.median(whole)),
-            "frame_loop_ratio_median": float(np.median(loop)), "whole_ratios": whole,
-            "loop_ratios": loop}
+            runs.append({"bare": bare_loop(clip), "crop": pose_command(clip, out),
+                         "no_crop": pose_command(clip, out, ("--no-crop",)),
+                         "bare_process": bare_loop_process(clip),
+                         "crop_process": pose_process(clip, out)})
+    ratios = {"crop": [r["crop"] / r["bare"] for r in runs],
+              "no_crop": [r["no_crop"] / r["bare"] for r in runs],
+              "crop_process": [r["crop_process"] / r["bare_process"] for r in runs]}
+    medians = {k: float(np.median(v)) for k, v in ratios.items()}
+    print(f"{clip.name}: `tennis-coach pose` frame rate / bare loop's, median of {repeats} "
+          f"interleaved runs: whole command {medians['crop']:.3f} with the crop, "
+          f"{medians['no_crop']:.3f} with --no-crop; fresh processes on one core (imports "
+          f"counted) {medians['crop_process']:.3f} (bare "
+          f"{np.median([r['bare'] for r in runs]):.1f} fps)")
+    return {"runs_fps": runs, "ratios": ratios, "ratio_medians": medians}
 
 
 def region_growing_ms(clip: Path) -> float:

@@ -145,6 +145,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         loading = pool.submit(_load_models, model, library is not None)
         skeleton, _ = load_skeleton(path, options, progress)
         stroke_model, correct_stroke = loading.result()
+    decoded_frames = skeleton.n_frames
+    skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     prepared, side = to_right_handed(cleaned, handedness)
@@ -156,7 +158,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             prepared, stroke, stroke_class or result.label, side, library, correction,
             reference_name, angles))
             for result, stroke in zip(results, strokes)]
-    return AnalysisResult(str(path), skeleton.fps, skeleton.n_frames, options.slow_motion, side,
+    return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
                           reference_name, correction.mode if correction else "", cleaned)
 

@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from scipy.ndimage import maximum_filter, median_filter
-from scipy.signal import butter, filtfilt
 
 from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints
 from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
@@ -90,7 +89,14 @@ class CleaningReport:
 
 def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfig()
           ) -> tuple[SkeletonSequence, CleaningReport]:
-    """Repair left/right swaps, reject outliers, fill short gaps, low-pass every joint."""
+    """Repair left/right swaps, reject outliers, fill short gaps, low-pass every joint.
+
+    A variable-frame-rate sequence is cleaned on a regular grid (`SkeletonSequence.uniform`)
+    and sampled back at its own frames' times, so it keeps one row per decoded frame."""
+    if sequence.variable_rate:
+        regular, report = clean(sequence.uniform(), config)
+        return sequence.replace(points=add_derived_joints(
+            regular.resampled_points(sequence.time_s))), report
     sequence, n_swapped = repair_swaps(sequence, config.min_confidence)
     points = sequence.points.copy()
     missing = ~(points[..., 2] >= config.min_confidence) | ~np.isfinite(points[..., :2]).all(-1)
@@ -223,6 +229,10 @@ def lowpass(track: np.ndarray, fps: float, cutoff_hz: float, order: int
     """Zero-phase Butterworth on each valid run long enough for filtfilt; returns (track, ran)."""
     if cutoff_hz <= 0 or cutoff_hz >= fps / 2:
         return track, False
+    # imported here: scipy.signal takes about 0.5 s to import, which `pipeline` does in the
+    # background while the pose model runs (`warm_imports`)
+    from scipy.signal import butter, filtfilt
+
     b, a = butter(order, cutoff_hz / (fps / 2))
     min_length = 3 * max(len(a), len(b)) + 1
     out = track.copy()
@@ -301,14 +311,16 @@ def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def angular_velocities(angles: pd.DataFrame, fps: float) -> pd.DataFrame:
-    """d(angle)/dt in deg/s for every `*_deg` column (columns renamed `*_deg_per_s`)."""
-    out = {"time_s": angles["time_s"].to_numpy()}
+def angular_velocities(angles: pd.DataFrame) -> pd.DataFrame:
+    """d(angle)/dt in deg/s for every `*_deg` column (columns renamed `*_deg_per_s`), against the
+    `time_s` column (so a variable-frame-rate clip's own frame times)."""
+    time_s = angles["time_s"].to_numpy(float)
+    out = {"time_s": time_s}
     for column in angles.columns:
         if column.endswith("_deg"):
             values = angles[column].to_numpy(float)
             out[column.replace("_deg", "_deg_per_s")] = (
-                np.gradient(values, 1.0 / fps) if len(values) > 1 else np.zeros_like(values))
+                np.gradient(values, time_s) if len(values) > 1 else np.zeros_like(values))
     return pd.DataFrame(out)
 
 

@@ -7,8 +7,10 @@ skeleton (from video or from a keypoint file) into cleaned keypoints, angles and
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
+import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from itertools import chain, islice
@@ -30,7 +32,6 @@ from tennis_coach.video import iter_frames, prefetch, probe
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 PRIME_FRAMES = 15  # frames read ahead to start the background model
 SEED_MIN_VISIBILITY = 0.5
-VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variable frame rate
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
 MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
 # What `pose` writes for a clip `<stem>.mp4`: output key -> file name suffix.
@@ -46,6 +47,7 @@ class PoseOptions:
     """Options of the video-to-angles stages (see `defaults.toml`)."""
 
     use_crop: bool = True
+    foreground_every: int = 5  # region growing on every n-th frame; the skeleton moves the crop
     crop_margin: float = 0.3
     min_crop_px: int = 96
     max_side_px: int = 1280
@@ -91,6 +93,7 @@ OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
     "min_detection_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "min_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "crop_margin": ("", lambda v: v >= 0, ">= 0"),
+    "foreground_every": ("", lambda v: v >= 1, ">= 1"),
     "min_crop_px": ("", lambda v: v > 0, "> 0"),
     "max_side_px": ("", lambda v: v >= 64, ">= 64"),
     "hampel_window": ("", lambda v: v >= 1, ">= 1"),
@@ -151,14 +154,17 @@ class CropTracker:
         self.min_side_px = min_side_px
         self.crop: tuple[int, int, int, int] | None = None
 
-    def update(self, box: tuple[float, float, float, float] | None) -> tuple[int, int, int, int] | None:
+    def update(self, box: tuple[float, float, float, float] | None, resize: bool = True
+               ) -> tuple[int, int, int, int] | None:
+        """The crop for the player's `box`; with `resize` False (a box from the skeleton alone,
+        smaller than the foreground's), a crop the box still lies in is kept whatever its size."""
         if box is None:
             self.crop = None
-        elif self.crop is None or not self._still_fits(box):
+        elif self.crop is None or not self._still_fits(box, resize):
             self.crop = self._crop_for(box)
         return self.crop
 
-    def _still_fits(self, box: tuple[float, float, float, float]) -> bool:
+    def _still_fits(self, box: tuple[float, float, float, float], resize: bool = True) -> bool:
         x0, y0, x1, y1 = self.crop
         side = max(x1 - x0, y1 - y0)
         inner = 0.05 * side
@@ -166,7 +172,7 @@ class CropTracker:
                  (box[2] <= x1 - inner or x1 == self.frame_size[0]) and \
                  (box[3] <= y1 - inner or y1 == self.frame_size[1])
         box_side = max(box[2] - box[0], box[3] - box[1])
-        return inside and box_side > 0.45 * side
+        return inside and (box_side > 0.45 * side or not resize)
 
     def _crop_for(self, box: tuple[float, float, float, float]) -> tuple[int, int, int, int]:
         width, height = self.frame_size
@@ -191,9 +197,19 @@ def new_pose_model(min_detection_confidence: float) -> Any:
 pose_model = new_pose_model
 
 
+def warm_imports(modules: tuple[str, ...] = ("scipy.signal",)) -> threading.Thread:
+    """Import the modules cleaning needs (slow to import) in a background thread, while the
+    pose model runs; a later import of them waits for it and finds them loaded."""
+    thread = threading.Thread(target=lambda: [importlib.import_module(m) for m in modules],
+                              name="tennis_coach-imports", daemon=True)
+    thread.start()
+    return thread
+
+
 def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                      progress: bool = False) -> PoseRun:
     """Run foreground extraction and BlazePose over a clip; InputError if no person is found."""
+    warm_imports()
     info = probe(path)
     check_cutoff(options, info.fps * options.slow_motion, path)
     if info.n_frames and options.start_frame >= info.n_frames:
@@ -215,14 +231,18 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
         landmarks, boxes, used_crop, fg_ms, times, indices = [], [], [], [], [], []
         joints = None
         started = time.perf_counter()
-        for frame in chain(first, frames):
+        for n, frame in enumerate(chain(first, frames)):
             crop = None
             if options.use_crop:
-                t0 = time.perf_counter()
-                fg = grower.process(frame.image, joints)
-                fg_ms.append(1000 * (time.perf_counter() - t0))
-                crop = tracker.update(fg.box)
-                boxes.append(fg.box if fg.box else (np.nan,) * 4)
+                if joints is None or n % options.foreground_every == 0:
+                    t0 = time.perf_counter()
+                    box = grower.process(frame.image, joints).box
+                    fg_ms.append(1000 * (time.perf_counter() - t0))
+                    crop = tracker.update(box)
+                else:  # the last skeleton's joints move the crop (region growing costs ~1.4 ms)
+                    box = joints_box(joints)
+                    crop = tracker.update(box, resize=False)
+                boxes.append(box if box else (np.nan,) * 4)
             found = pose.process(frame.image, crop)
             if found is None and crop is not None:
                 found = pose.process(frame.image)
@@ -246,6 +266,15 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                    elapsed, vfr)
 
 
+def joints_box(joints: dict[str, np.ndarray]) -> tuple[float, float, float, float] | None:
+    """(x0, y0, x1, y1) of a frame's visible joints, or None with fewer than three."""
+    if len(joints) < 3:
+        return None
+    xy = np.array(list(joints.values()))
+    return (float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()),
+            float(xy[:, 1].max()))
+
+
 def landmark_joints(landmarks: np.ndarray) -> dict[str, np.ndarray]:
     """Named positions of one frame's (33, 3) BlazePose landmarks that are visible enough."""
     return {name: landmarks[i, :2] for i, name in enumerate(BLAZEPOSE_LANDMARKS)
@@ -262,35 +291,18 @@ def _progress_bar(total: int | None, enabled: bool, name: str):
 
 def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info: Any,
                  source: str) -> tuple[SkeletonSequence, bool]:
-    """Canonical sequence; a variable-frame-rate clip is resampled onto a uniform time grid."""
+    """Canonical sequence of the decoded frames; a variable-frame-rate clip keeps its container
+    times (`SkeletonSequence.timestamps_s`) and the median frame spacing as its fps."""
     conf = np.nan_to_num(raw[..., 2], nan=0.0)
-    size = (info.width, info.height)
-    steps = np.diff(times_s)
-    vfr = bool(len(steps) > 2 and np.median(steps) > 0
-               and np.abs(steps - np.median(steps)).max() > VFR_TOLERANCE * np.median(steps))
-    if not vfr:
-        seq = SkeletonSequence.from_joint_arrays(raw[..., :2], conf, BLAZEPOSE_LANDMARKS, info.fps,
-                                                 image_size=size, frame_index=indices,
-                                                 source=source)
+    seq = SkeletonSequence.from_joint_arrays(raw[..., :2], conf, BLAZEPOSE_LANDMARKS, info.fps,
+                                             image_size=(info.width, info.height),
+                                             frame_index=indices, source=source)
+    probe = seq.replace(timestamps_s=times_s) if len(times_s) > 2 and (
+        np.diff(times_s) > 0).all() else seq
+    if not probe.variable_rate:
         return seq, False
-    fps = 1.0 / float(np.median(steps))
-    grid = np.arange(times_s[0], times_s[-1] + 0.5 / fps, 1.0 / fps)
-    flat = np.concatenate([raw[..., :2], conf[..., None]], axis=2).reshape(len(raw), -1)
-    resampled = np.stack([_interp_nan(grid, times_s, col) for col in flat.T], axis=1)
-    resampled = resampled.reshape(len(grid), len(BLAZEPOSE_LANDMARKS), 3)
-    seq = SkeletonSequence.from_joint_arrays(
-        resampled[..., :2], resampled[..., 2], BLAZEPOSE_LANDMARKS, fps, image_size=size,
-        frame_index=np.round(grid * fps).astype(int), source=source)
-    return seq, True
-
-
-def _interp_nan(grid: np.ndarray, times: np.ndarray, values: np.ndarray) -> np.ndarray:
-    valid = np.isfinite(values)
-    if valid.sum() < 2:
-        return np.full(grid.shape, np.nan)
-    out = np.interp(grid, times[valid], values[valid])
-    nearest = np.clip(np.searchsorted(times, grid), 0, len(times) - 1)
-    return np.where(valid[nearest], out, np.nan)  # keep gaps as gaps
+    fps = 1.0 / float(np.median(np.diff(times_s)))
+    return probe.replace(fps=fps), True
 
 
 # ----- the `pose` command ---------------------------------------------------------------------
@@ -354,7 +366,7 @@ def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptio
     handedness = (kinematics.detect_handedness(cleaned) if options.handedness == "auto"
                   else options.handedness)
     angles = kinematics.joint_angles(cleaned)
-    return PoseResult(raw, cleaned, angles, kinematics.angular_velocities(angles, cleaned.fps),
+    return PoseResult(raw, cleaned, angles, kinematics.angular_velocities(angles),
                       handedness, report)
 
 
@@ -398,6 +410,7 @@ def write_pose_outputs(result: PoseResult, outputs: OutputSet, stem: str) -> dic
     result.cleaned.save(outputs.path(names["keypoints_csv"]))
     result.raw.save(outputs.path(names["raw_keypoints_json"]))
     table = result.angles.merge(result.velocities, on="time_s")
+    table.insert(0, "frame", result.cleaned.frame_index)  # the source video's frame numbers
     write_atomic(outputs.path(names["angles_csv"]), table.to_csv(index=False, float_format="%.3f"))
     plot_angles(result.angles, result.handedness, outputs.path(names["angles_png"]),
                 title=plot_title(stem))

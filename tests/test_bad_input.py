@@ -7,7 +7,10 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
+
+import tennis_coach
 
 from conftest import run_cli, write_video
 from tennis_coach.errors import InputError
@@ -142,29 +145,47 @@ def test_three_frame_clip(tmp_path):
     assert Path(summary["files"]["angles_csv"]).exists()
 
 
-def test_variable_frame_rate_clip_is_resampled(tmp_path):
+def _write_vfr(frames: np.ndarray, path: Path) -> np.ndarray:
+    """Mux rendered frames with 20 and 60 fps spacings alternating; returns the times (s)."""
     av = pytest.importorskip("av")
-    clip = render_stroke(StrokeParams(duration_s=1.0))
-    path = tmp_path / "vfr.mkv"
-    steps_s = np.where(np.arange(len(clip.frames)) % 2, 1 / 20, 1 / 60)  # 20 and 60 fps mixed
+    steps_s = np.where(np.arange(len(frames)) % 2, 1 / 20, 1 / 60)
     times_s = np.concatenate([[0], np.cumsum(steps_s)[:-1]])
     with av.open(str(path), "w") as container:
         stream = container.add_stream("mpeg4", rate=60)
-        stream.width, stream.height = clip.frames.shape[2], clip.frames.shape[1]
+        stream.width, stream.height = frames.shape[2], frames.shape[1]
         stream.pix_fmt = "yuv420p"
         stream.time_base = Fraction(1, 1000)
-        for frame_bgr, t in zip(clip.frames, times_s):
+        for frame_bgr, t in zip(frames, times_s):
             frame = av.VideoFrame.from_ndarray(frame_bgr, format="bgr24")
             frame.pts = int(round(t * 1000))
             frame.time_base = stream.time_base
             container.mux(stream.encode(frame))
         container.mux(stream.encode())
-    run = extract_skeleton(path)
+    return times_s
+
+
+def test_variable_frame_rate_clip_keeps_decoded_frames_and_times(tmp_path):
+    clip = render_stroke(StrokeParams(duration_s=2.0))
+    times_s = _write_vfr(clip.frames, tmp_path / "vfr.mkv")
+    n = len(clip.frames)
+    run = extract_skeleton(tmp_path / "vfr.mkv")
     assert run.variable_frame_rate
-    seq = run.skeleton
-    assert np.ptp(np.diff(seq.time_s)) < 1e-6  # uniform after resampling
-    assert seq.time_s[-1] == pytest.approx(times_s[-1], abs=0.03)
-    assert seq.detected().mean() > 0.9
+    assert run.skeleton.n_frames == n and (run.skeleton.frame_index == np.arange(n)).all()
+    assert np.allclose(run.skeleton.time_s, times_s, atol=2e-3)  # the container's times
+    summary = run_pose_command(tmp_path / "vfr.mkv", tmp_path / "out", PoseOptions(),
+                               progress=False)
+    angles = pd.read_csv(summary["files"]["angles_csv"])
+    assert len(angles) == n and (angles["frame"] == np.arange(n)).all()
+    assert np.allclose(angles["time_s"], times_s, atol=2e-3)
+    saved = load_keypoints(summary["files"]["keypoints_json"])
+    assert saved.variable_rate and np.allclose(saved.time_s, times_s, atol=2e-3)
+    # the same frames with regular times: the stroke's frame numbers are the same frames
+    regular = write_clip(clip, tmp_path / "regular")["video"]
+    found = [tennis_coach.analyze(p, correction=None).strokes
+             for p in (regular, tmp_path / "vfr.mkv")]
+    assert len(found[0]) == len(found[1]) == 1
+    assert abs(found[0][0].contact_frame - found[1][0].contact_frame) <= 2
+    assert found[1][0].contact_s == pytest.approx(times_s[found[1][0].contact_frame], abs=0.04)
 
 
 def test_keypoints_with_nans_and_missing_joints(tmp_path, good_clip):

@@ -176,7 +176,7 @@ def test_angular_velocity_units():
     angle = np.radians(rate_deg_per_s * np.arange(n) / FPS)
     joints["right_wrist"] = joints["right_elbow"] + 40 * np.column_stack(
         [-np.sin(angle), np.cos(angle)])
-    velocities = kinematics.angular_velocities(kinematics.joint_angles(to_sequence(joints)), FPS)
+    velocities = kinematics.angular_velocities(kinematics.joint_angles(to_sequence(joints)))
     np.testing.assert_allclose(velocities["right_elbow_deg_per_s"][1:-1], rate_deg_per_s, rtol=1e-6)
 
 

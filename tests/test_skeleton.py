@@ -101,6 +101,26 @@ def test_own_format_round_trip_keeps_nans(tmp_path, suffix):
     assert back.fps == pytest.approx(25.0)
     np.testing.assert_allclose(back.points, seq.points, atol=1e-3)
 
+@pytest.mark.parametrize("suffix", [".json", ".csv"])
+def test_variable_frame_times_survive_a_file_and_resample_onto_a_grid(tmp_path, suffix):
+    times_s = np.concatenate([[0], np.cumsum(np.tile([1 / 60, 1 / 20], 10))])  # 21 frames
+    x = 100 * times_s  # a joint moving at 100 px/s
+    xy = np.zeros((21, 17, 2))
+    xy[..., 0] = x[:, None]
+    seq = SkeletonSequence.from_joint_arrays(xy, np.full((21, 17), 0.9), COCO17_JOINTS, 30.0,
+                                             frame_index=np.arange(5, 26)
+                                             ).replace(timestamps_s=times_s)
+    assert seq.variable_rate
+    back = load_keypoints(seq.save(tmp_path / f"s{suffix}"))
+    np.testing.assert_allclose(back.time_s, times_s, atol=1e-6)
+    regular = back.uniform()
+    assert not regular.variable_rate and np.ptp(np.diff(regular.time_s)) < 1e-9
+    np.testing.assert_allclose(regular.joint_xy("left_hip")[:, 0], 100 * regular.time_s,
+                               atol=1e-2)  # positions follow real time
+    nearest = np.abs(regular.time_s[:, None] - times_s[None]).argmin(axis=1)
+    assert (regular.frame_index == np.arange(5, 26)[nearest]).all()  # the source's numbers
+
+
 
 @pytest.mark.parametrize("content, suffix", [
     ("{not json", ".json"),

@@ -7,7 +7,8 @@ own time axis and the reference's phases in the student's time. Deviation = thet
 whole-stroke offset (its median over the stroke, per channel, against the experts' offset
 spread) and the local deviation left in each phase (against the experts' local spread at that
 instant, z). Channels whose measurement is unreliable in this stroke (known in under
-`MIN_VALID_FRACTION` of the window; a spike, out and back by more than `SPIKE_DEG`; or a jump of
+`MIN_VALID_FRACTION` of the window's samples that have a skeleton, so a stroke near the clip's
+start or end is judged on the part inside the clip; a spike, out and back by more than `SPIKE_DEG`; or a jump of
 more than `MAX_STEP_DEG` between two samples, faster than any joint moves) are dropped with the
 reason. A fast swing (an elbow extending by 60-110 deg in 1/30 s in a serve) is not a spike. Timing: each phase's duration in the student's time over the
 reference's (from the DTW path).
@@ -105,11 +106,13 @@ def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray
 def unreliable_channels(student_deg: np.ndarray) -> dict[str, str]:
     """Channels whose measurement in this stroke is too sparse or too jumpy to advise on."""
     reasons = {}
+    with_skeleton = np.isfinite(student_deg).any(axis=1)
     for c, channel in enumerate(CHANNELS):
         values = student_deg[:, c]
         known = np.isfinite(values)
-        if known.mean() < MIN_VALID_FRACTION:
-            reasons[channel] = (f"measured in only {known.mean():.0%} of the stroke "
+        share = known.sum() / max(with_skeleton.sum(), 1)
+        if share < MIN_VALID_FRACTION:
+            reasons[channel] = (f"measured in only {share:.0%} of the stroke "
                                 f"(joint hidden or pose unsure)")
             continue
         step = np.diff(values)

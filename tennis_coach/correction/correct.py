@@ -58,8 +58,13 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
     targets = reachable_targets(alignment.reference_deg, window.angle_deg, prepared, config)
     dev = deviation(window, alignment, targets.target_deg[config.mode],
                     reference.offset_spread_deg)
-    return StrokeCorrection(label, config.mode, reference_name, assess(dev, handedness), "", dev,
-                            targets, window)
+    assessment = assess(dev, handedness)
+    if not np.isfinite(assessment.score):
+        reasons = "; ".join(f"{joint}: {why}" for joint, why in assessment.not_scored.items())
+        return StrokeCorrection(label, config.mode, reference_name, None,
+                                f"no joint measured reliably ({reasons})", dev, targets, window)
+    return StrokeCorrection(label, config.mode, reference_name, assessment, "", dev, targets,
+                            window)
 
 
 def correction_dict(correction: StrokeCorrection) -> dict[str, Any]:

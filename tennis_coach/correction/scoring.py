@@ -1,18 +1,21 @@
 """Action-correction scores (0-100) and ranked advice from a stroke's deviations.
 
 Cells. For every reliable channel: a `whole_stroke` cell, its whole-stroke offset (deg) over the
-experts' offset spread; and for every phase: the mean local deviation (the offset taken out,
-deg), its mean in expert local spreads `mean_z`, and its root mean square `rms_z` over the
-phase's known samples. For every
+experts' offset spread (the advice's "whole stroke" sentences); and for every phase: the mean
+local deviation (the offset taken out, deg) and its mean in expert local spreads `mean_z` (what
+the advice ranks), and `rms_z`, the root mean square over the phase's known samples of the whole
+deviation (offset included) in total expert spreads, sqrt(local^2 + offset^2) (what the scores
+use, so a joint held 40 deg off for the whole stroke lowers every phase's score). For every
 timed phase: a timing cell with z = log(duration ratio) / log(`TIMING_UNIT`) (a phase 1.5 times
 the reference's length is 1 spread off).
 
 Scores (documented in docs/correction.md):
 - cell score = 100 * exp(-(max(rms_z - `TOLERANCE_Z`, 0) / `SCALE_Z`)^2): a cell within
   `TOLERANCE_Z` expert spreads of its target scores 100;
-- joint score = the mean of its phase-cell scores; phase score = the mean of its joints' cells;
+- joint score = the mean of its phase cells' scores; phase score = the mean of its joints' cells;
 - stroke score = 100 * exp(-(max(D - `TOLERANCE_Z`, 0) / `SCALE_Z`)^2), where D is the power mean
-  of order `POWER` (2: the root mean square) of every cell's rms_z, timing cells included.
+  of order `POWER` (2: the root mean square) of the phase cells' and timing cells' rms_z (the
+  whole-stroke cells are left out: the phase cells already carry the offset).
 All are bounded 0-100, deterministic, and fall as any deviation grows.
 
 Advice. Cells are ranked by |mean_z| (a consistent offset in one direction, which a student can
@@ -104,6 +107,7 @@ def cells_of(dev: Deviation) -> list[Cell]:
     """Every (channel, phase) cell with known samples, then the timing cells."""
     z, deg = dev.z, dev.local_deg
     offset_z = dev.offset_deg / dev.offset_spread_deg
+    total_z = dev.deviation_deg / np.hypot(dev.spread_deg, dev.offset_spread_deg)
     cells = []
     for c, channel in enumerate(CHANNELS):
         if np.isfinite(offset_z[c]):
@@ -111,13 +115,12 @@ def cells_of(dev: Deviation) -> list[Cell]:
                               round(float(offset_z[c]), 3), round(abs(float(offset_z[c])), 3),
                               cell_score(abs(float(offset_z[c])))))
         for phase, (start, stop) in dev.phases.items():
-            values = z[start:stop, c]
-            known = np.isfinite(values)
+            known = np.isfinite(z[start:stop, c])
             if known.sum() == 0 or known.mean() < 0.5:
                 continue
-            rms = float(np.sqrt(np.mean(values[known] ** 2)))
+            rms = float(np.sqrt(np.mean(total_z[start:stop, c][known] ** 2)))
             cells.append(Cell(channel, phase, round(float(np.nanmean(deg[start:stop, c])), 2),
-                              round(float(np.mean(values[known])), 3), round(rms, 3),
+                              round(float(np.mean(z[start:stop, c][known])), 3), round(rms, 3),
                               cell_score(rms)))
     for phase in TIMED_PHASES:
         ratio = dev.duration_ratio.get(phase)
@@ -131,16 +134,16 @@ def cells_of(dev: Deviation) -> list[Cell]:
 def assess(dev: Deviation, handedness: str) -> Assessment:
     """Scores and ranked advice of one stroke's deviations (see the module docstring)."""
     cells = cells_of(dev)
-    angle_cells = [c for c in cells if c.channel != "timing"]
-    if not angle_cells:
+    phase_cells = [c for c in cells if c.channel != "timing" and c.phase != WHOLE_STROKE]
+    if not phase_cells:
         return Assessment(float("nan"), {}, {}, cells, [], dict(dev.unreliable))
-    rms = np.array([c.rms_z for c in cells])
+    rms = np.array([c.rms_z for c in cells if c.phase != WHOLE_STROKE])
     power_mean = float(np.mean(rms ** POWER) ** (1 / POWER))
     joints = {body_side(ch, handedness): round(float(np.mean(
-        [c.score for c in angle_cells if c.channel == ch])), 1)
-        for ch in CHANNELS if any(c.channel == ch for c in angle_cells)}
-    phases = {p: round(float(np.mean([c.score for c in angle_cells if c.phase == p])), 1)
-              for p in (WHOLE_STROKE, *dev.phases) if any(c.phase == p for c in angle_cells)}
+        [c.score for c in phase_cells if c.channel == ch])), 1)
+        for ch in CHANNELS if any(c.channel == ch for c in phase_cells)}
+    phases = {p: round(float(np.mean([c.score for c in phase_cells if c.phase == p])), 1)
+              for p in dev.phases if any(c.phase == p for c in phase_cells)}
     return Assessment(cell_score(power_mean), joints, phases, cells,
                       rank_advice(cells, handedness),
                       {body_side(ch, handedness): why for ch, why in dev.unreliable.items()})

@@ -32,6 +32,7 @@ from tennis_coach.pose.skeleton import (
 FILE_FORMAT = "tennis_coach.skeleton/1"
 DEFAULT_KEYPOINT_FPS = 30.0
 MAX_FPS = 10_000.0  # frame rates read from files
+VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variable frame rate
 MAX_FRAME = 1e9  # frame numbers read from files
 MAX_IMAGE_SIDE_PX = 100_000
 MAX_ABS_COORDINATE = 1e6  # positions beyond this (pixels or normalised) are treated as missing
@@ -47,6 +48,9 @@ class SkeletonSequence:
     maps them onto `CANONICAL_JOINTS` (absent joints NaN with confidence 0, `neck` and `pelvis`
     derived when absent, unknown names dropped), so `JOINT_INDEX` always indexes `points`.
     `cleaned` records that the keypoints went through `kinematics.clean` already.
+    `timestamps_s` holds each frame's container time for a variable-frame-rate clip (rows are
+    still the decoded frames, `frame_index` their numbers); `uniform()` resamples such a
+    sequence onto a regular grid for the stages that need one.
     """
 
     points: np.ndarray
@@ -56,6 +60,7 @@ class SkeletonSequence:
     source: str = ""
     joint_names: tuple[str, ...] = field(default=CANONICAL_JOINTS)
     cleaned: bool = False
+    timestamps_s: np.ndarray | None = None  # (T,) container times; None = frame_index / fps
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points, dtype=float)
@@ -79,6 +84,12 @@ class SkeletonSequence:
         object.__setattr__(self, "joint_names", CANONICAL_JOINTS)
         object.__setattr__(self, "frame_index", frame_index)
         object.__setattr__(self, "cleaned", bool(self.cleaned))
+        if self.timestamps_s is not None:
+            times = np.asarray(self.timestamps_s, dtype=float)
+            if times.shape != (len(points),) or not np.isfinite(times).all() or (
+                    np.diff(times) <= 0).any():
+                raise ValueError("timestamps_s must be one increasing finite time per frame")
+            object.__setattr__(self, "timestamps_s", times)
 
     # ----- views -------------------------------------------------------------------------------
     @property
@@ -97,8 +108,42 @@ class SkeletonSequence:
 
     @property
     def time_s(self) -> np.ndarray:
-        """(T,) time of each frame in seconds, from the source frame numbers."""
-        return self.frame_index / self.fps
+        """(T,) time of each frame in seconds: the container's, else frame number / fps."""
+        return self.frame_index / self.fps if self.timestamps_s is None else self.timestamps_s
+
+    @property
+    def variable_rate(self) -> bool:
+        """True when the frames are not evenly spaced in time (beyond `VFR_TOLERANCE`)."""
+        steps = np.diff(self.time_s)
+        return bool(len(steps) > 1 and np.abs(steps - np.median(steps)).max()
+                    > VFR_TOLERANCE * np.median(steps))
+
+    def uniform(self) -> "SkeletonSequence":
+        """This sequence on a regular grid at `fps` (itself when already regular); each grid
+        sample keeps the number of the decoded frame nearest in time, so frame numbers found on
+        it are the source video's."""
+        if not self.variable_rate:
+            return self
+        times = self.time_s
+        grid = np.arange(times[0], times[-1] + 0.5 / self.fps, 1.0 / self.fps)
+        nearest = _nearest(times, grid)
+        return self.replace(points=self.resampled_points(grid),
+                            frame_index=self.frame_index[nearest], timestamps_s=grid)
+
+    def resampled_points(self, times_s: np.ndarray) -> np.ndarray:
+        """(len(times_s), J, 3): positions interpolated linearly in time, confidences of the
+        nearest frame; a time whose nearest frame lacks a joint lacks it too (gaps stay)."""
+        nearest = _nearest(self.time_s, times_s)
+        out = self.points[nearest].copy()
+        for j in range(self.points.shape[1]):
+            known = np.isfinite(self.points[:, j, :2]).all(axis=1)
+            if known.sum() < 2:
+                continue
+            for axis in (0, 1):
+                out[:, j, axis] = np.interp(times_s, self.time_s[known],
+                                            self.points[known, j, axis])
+        out[~np.isfinite(self.points[nearest, :, 0]), :2] = np.nan
+        return out
 
     def joint_xy(self, name: str) -> np.ndarray:
         """(T, 2) positions of one joint."""
@@ -119,13 +164,16 @@ class SkeletonSequence:
 
     def replace(self, **changes: Any) -> "SkeletonSequence":
         values = {name: getattr(self, name) for name in
-                  ("points", "fps", "image_size", "frame_index", "source", "cleaned")}
+                  ("points", "fps", "image_size", "frame_index", "source", "cleaned",
+                   "timestamps_s")}
         values.update(changes)
         return SkeletonSequence(**values)
 
     def slice_frames(self, start: int, stop: int) -> "SkeletonSequence":
         """Frames [start, stop) by position in this sequence."""
-        return self.replace(points=self.points[start:stop], frame_index=self.frame_index[start:stop])
+        times = None if self.timestamps_s is None else self.timestamps_s[start:stop]
+        return self.replace(points=self.points[start:stop],
+                            frame_index=self.frame_index[start:stop], timestamps_s=times)
 
     # ----- constructors --------------------------------------------------------------------------
     @classmethod
@@ -223,6 +271,8 @@ class SkeletonSequence:
             "image_size": list(self.image_size) if self.image_size else None,
             "cleaned": self.cleaned,
             "joint_names": list(self.joint_names), "frame_index": self.frame_index.tolist(),
+            **({} if self.timestamps_s is None
+               else {"time_s": np.round(self.timestamps_s, 6).tolist()}),
             "points": pts.tolist(),
         }
 
@@ -249,10 +299,13 @@ class SkeletonSequence:
             cleaned = data.get("cleaned", False)
             if not isinstance(cleaned, bool):
                 raise ValueError("'cleaned' must be true or false")
+            times = data.get("time_s")
+            if times is not None:
+                times = np.array(times, dtype=float)
             return cls(points=points, fps=file_fps(data["fps"]),
                        image_size=image_size_of(data.get("image_size")), frame_index=frames,
                        source=str(data.get("source", path)), joint_names=tuple(names),
-                       cleaned=cleaned)
+                       cleaned=cleaned, timestamps_s=times)
 
     @classmethod
     def from_csv(cls, path: str | Path, fps: float | None = None) -> "SkeletonSequence":
@@ -266,10 +319,13 @@ class SkeletonSequence:
             cleaned = set(table["cleaned"]) if "cleaned" in table else {0}
             if not cleaned <= {0, 1}:
                 raise ValueError("column 'cleaned' must hold 0 or 1")
+            times = table["time_s"].to_numpy(float)
             if fps is None:
-                fps = _fps_from_times(table["time_s"].to_numpy(float), frames)
+                fps = _fps_from_times(times, frames)
+            regular = np.allclose(times, frames / fps, atol=1e-3)
             return cls(points=points, fps=fps, frame_index=frames, source=str(path),
-                       joint_names=names, cleaned=cleaned == {1})
+                       joint_names=names, cleaned=cleaned == {1},
+                       timestamps_s=None if regular else times)
 
 
 def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
@@ -318,6 +374,14 @@ def load_keypoints(path: str | Path, fps: float | None = None,
     if isinstance(data, list):
         return SkeletonSequence.from_coco_json(path, rate, image_size)
     raise InputError(path, "JSON is neither tennis_coach, MediaPipe nor COCO keypoints")
+
+
+def _nearest(times_s: np.ndarray, query_s: np.ndarray) -> np.ndarray:
+    """Index of the time in increasing `times_s` nearest each of `query_s`."""
+    right = np.clip(np.searchsorted(times_s, query_s), 1, len(times_s) - 1)
+    left = right - 1
+    return np.where(np.abs(times_s[left] - query_s) <= np.abs(times_s[right] - query_s), left,
+                    right) if len(times_s) > 1 else np.zeros(len(query_s), dtype=int)
 
 
 def frame_numbers_of(values: Any) -> np.ndarray:

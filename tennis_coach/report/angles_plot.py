@@ -41,7 +41,8 @@ def plot_angles(angles: pd.DataFrame, handedness: str, path: Path, title: str = 
     fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.07, hspace=0.12)
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=100)
+            # zlib level 1: a third faster than the default, the file about a fifth larger
+            fig.savefig(tmp, format="png", dpi=100, pil_kwargs={"compress_level": 1})
     finally:
         plt.close(fig)
     return path
