@@ -134,7 +134,7 @@ class PoseRun:
     skeleton: SkeletonSequence
     boxes_px: np.ndarray  # (T, 4) player box x0, y0, x1, y1 (NaN when not found)
     used_crop: np.ndarray  # (T,) True where the pose came from the player crop
-    foreground_ms: np.ndarray  # (T,) region-growing time per frame
+    foreground_ms: np.ndarray  # time of each region-growing call (every `foreground_every`-th frame)
     n_frames: int
     elapsed_s: float
     variable_frame_rate: bool

@@ -12,7 +12,8 @@ import pytest
 
 from conftest import run_cli
 from tennis_coach.foreground import RegionGrower, mask_iou
-from tennis_coach.pipeline import PRIME_FRAMES, PoseOptions, extract_skeleton, landmark_joints
+from tennis_coach.pipeline import (PRIME_FRAMES, CropTracker, PoseOptions, extract_skeleton,
+                                   landmark_joints)
 from tennis_coach.pose import load_keypoints
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 from tennis_coach.video import Frame, prefetch, probe
@@ -50,6 +51,18 @@ def test_player_box_contains_the_figure(rendered, pose_run):
     inside = ((truth[..., 0] >= boxes[:, None, 0]) & (truth[..., 0] <= boxes[:, None, 2]) &
               (truth[..., 1] >= boxes[:, None, 1]) & (truth[..., 1] <= boxes[:, None, 3]))
     assert inside.mean() > 0.95
+
+
+def test_region_growing_runs_on_every_nth_frame_and_the_crop_follows_the_skeleton(rendered,
+                                                                                   pose_run):
+    every = PoseOptions().foreground_every
+    assert every > 1 and len(pose_run.foreground_ms) == -(-pose_run.n_frames // every)
+    tracker = CropTracker((640, 480), 0.3, 96)
+    crop = tracker.update((300, 100, 400, 400))  # the foreground's box
+    assert tracker.update((320, 200, 380, 300), resize=False) == crop  # the skeleton's, inside
+    assert tracker.update((320, 200, 380, 300)) != crop  # a foreground box that small re-crops
+    moved = tracker.update((500, 100, 600, 400), resize=False)
+    assert moved[0] <= 500 and moved[2] >= 600  # the player left the crop: it follows
 
 
 def test_region_growing_mask_matches_the_true_mask(rendered):
