@@ -21,10 +21,12 @@ import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 import cv2
 import numpy as np
+import pandas as pd
 
 from _shared import save_results
 
@@ -66,6 +68,30 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float = 30.0) -> Path
     return path
 
 
+def write_vfr_video(path: Path, frames: list[np.ndarray]) -> Path:
+    """The frames with 20 and 60 fps spacings alternating (container timestamps in ms)."""
+    import av
+
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("mpeg4", rate=60)
+        stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
+        stream.pix_fmt, stream.time_base = "yuv420p", Fraction(1, 1000)
+        pts_ms = np.concatenate([[0], np.cumsum(np.where(np.arange(len(frames)) % 2, 50, 17))])
+        for image, pts in zip(frames, pts_ms):
+            frame = av.VideoFrame.from_ndarray(image, format="bgr24")
+            frame.pts, frame.time_base = int(pts), stream.time_base
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode())
+    return path
+
+
+def _vfr_rows_are_decoded_frames(run: "Run", frames: int) -> bool:
+    angles = pd.read_csv(run.outdir / "vfr.angles.csv")
+    times = pd.read_csv(run.outdir / "vfr.keypoints.csv")["time_s"].to_numpy()
+    return (len(angles) == frames and (angles["frame"] == np.arange(frames)).all()
+            and np.ptp(np.diff(times)) > 0.02)  # the container's uneven times, not a grid
+
+
 class _RunsCode:
     def __init__(self, marker: Path):
         self.marker = marker
@@ -90,6 +116,7 @@ def make_inputs(folder: Path) -> dict[str, Path]:
     inputs["far_player"] = write_video(folder / "far.mp4", frames[:1] + [court] * 29)
     inputs.update(malformed_keypoints(folder, clip.truth.to_json_dict()))
     inputs["non_latin"] = clip.truth.save(folder / "日本語 $x$.json")
+    inputs["vfr"] = write_vfr_video(folder / "vfr.mkv", frames)
     inputs["pickle_model"] = _write_bytes(folder / "club.skops",
                                           pickle.dumps(_RunsCode(folder / "pwned.txt")))
     inputs["text_model"] = _write_bytes(folder / "model.skops", b"not a model")
@@ -218,6 +245,8 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
              expect=OK, setup=lambda: _pose(kp, work / "out" / "pose on its own output"),
              check=lambda r: not list(r.outdir.glob("*.keypoints.keypoints.*"))
              and json.loads((r.outdir / "stroke.keypoints.json").read_text())["cleaned"]),
+        pose("variable frame rate: rows are the decoded frames", clip=str(inputs["vfr"]),
+             expect=OK, check=lambda r: _vfr_rows_are_decoded_frames(r, 30)),
         # issue 10: caught too late or with the wrong exit code
         Case("output path is a file", ["pose", kp, "-o", str(inputs["taken"])], REFUSED),
         Case("output under /proc", ["pose", kp, "-o", "/proc/tennis_coach_out"], REFUSED),

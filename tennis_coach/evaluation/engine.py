@@ -1,6 +1,7 @@
 """The batch on Dask: a LocalCluster of worker processes, or an existing cluster's scheduler.
 
-Each clip is one task (`worker.analyze_clip`); results are stored by the client as they come
+Each clip is one task (`worker.analyze_clip`), submitted longest first (`expected_cost`) so
+that no worker is left with a long clip while the others idle at the end; results are stored by the client as they come
 (`ClipStore`), so an interrupted run keeps every clip finished so far. Workers read the clips
 by path: on a remote cluster they must see the same files (a shared folder) and have
 tennis_coach installed.
@@ -12,6 +13,7 @@ import contextlib
 import logging
 import os
 from collections.abc import Iterable, Iterator
+from pathlib import Path
 from typing import Any
 
 from tennis_coach.evaluation.store import ClipStore
@@ -44,7 +46,7 @@ def run_tasks(tasks: Iterable[ClipTask], store: ClipStore, client: Any,
     from dask.distributed import as_completed
     from tqdm import tqdm
 
-    pending = list(tasks)
+    pending = sorted(tasks, key=expected_cost, reverse=True)  # longest first: a short tail
     if not pending:
         return {}
     futures = client.map(analyze_clip, pending, key=[f"clip-{t.key}" for t in pending],
@@ -61,6 +63,15 @@ def run_tasks(tasks: Iterable[ClipTask], store: ClipStore, client: Any,
             records[record["key"]] = record
             bar.update(1)
     return records
+
+
+def expected_cost(task: ClipTask) -> tuple[bool, int]:
+    """Videos before keypoint files (no pose model to run), larger files first."""
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES
+
+    path = Path(task.clip)
+    size = path.stat().st_size if path.is_file() else 0
+    return path.suffix.lower() not in KEYPOINT_SUFFIXES, size
 
 
 def _record(future: Any, task: ClipTask) -> dict[str, Any]:
