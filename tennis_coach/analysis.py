@@ -13,6 +13,9 @@ and phase scores, ranked advice, the tracking model's mode and the reference use
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -34,6 +37,7 @@ if TYPE_CHECKING:
     from tennis_coach.classify.training import StrokeModel
     from tennis_coach.correction.correct import StrokeCorrection
 
+FORK_POSE = True  # run a video's pose in a forked process while this one loads the models
 UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
 FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside
 
@@ -126,7 +130,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     `stroke_class` scores every stroke against that class's reference (the coach knows which
     stroke was filmed) instead of the classifier's label.
     """
-    from tennis_coach.pipeline import PoseOptions, load_skeleton
+    from tennis_coach.pipeline import PoseOptions
 
     options = pose_options or PoseOptions()
     if slow_motion is not None:
@@ -140,11 +144,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
     _check_model_path(model)
-    # the stroke model (scikit-learn) and the tracking model (numba) load while the pose runs
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        loading = pool.submit(_load_models, model, library is not None)
-        skeleton, _ = load_skeleton(path, options, progress)
-        stroke_model, correct_stroke = loading.result()
+    skeleton, (stroke_model, correct_stroke) = _skeleton_and_models(
+        path, options, progress, model, library is not None)
     decoded_frames = skeleton.n_frames
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
@@ -220,6 +221,64 @@ def _check_model_path(model: Any) -> None:
         from tennis_coach.classify.training import RETRAIN
 
         raise InputError(model, f"model file not found ({RETRAIN})")
+
+
+def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: Any,
+                         correcting: bool) -> tuple[SkeletonSequence, tuple[Any, Any]]:
+    """The clip's skeleton and the models, side by side: the stroke model (scikit-learn) and
+    the tracking model (numba) load while the pose runs. A video's pose runs in a forked
+    process when that is safe (`_can_fork`): two threads of one process take turns at the
+    interpreter lock, which the imports and the kernel load hold for long stretches; otherwise
+    (keypoint files, a program with other threads, a batch worker reusing its pose model) the
+    pose runs in this process and the models load in a thread."""
+    from tennis_coach.pipeline import load_skeleton
+
+    if _can_fork(path):
+        context = multiprocessing.get_context("fork")
+        receiver, sender = context.Pipe(duplex=False)
+        child = context.Process(target=_pose_in_child, args=(sender, path, options, progress),
+                                daemon=True)
+        child.start()
+        sender.close()
+        try:
+            models = _load_models(model, correcting)
+            status, value = receiver.recv()
+        finally:
+            receiver.close()
+            child.join()
+        if status == "error":
+            raise value
+        return value, models
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        loading = pool.submit(_load_models, model, correcting)
+        skeleton, _ = load_skeleton(path, options, progress)
+        return skeleton, loading.result()
+
+
+def _can_fork(path: str | Path) -> bool:
+    """Fork only a single-threaded, non-daemon process that would load a fresh pose model for a
+    video (forking beside other threads can inherit their held locks)."""
+    from tennis_coach import pipeline
+
+    return (FORK_POSE and hasattr(os, "fork") and threading.active_count() == 1
+            and not multiprocessing.current_process().daemon
+            and pipeline.pose_model is pipeline.new_pose_model
+            and Path(path).suffix.lower() not in pipeline.KEYPOINT_SUFFIXES)
+
+
+def _pose_in_child(sender: Any, path: str | Path, options: Any, progress: bool) -> None:
+    """In the forked process: the skeleton, or the error, sent back through the pipe."""
+    from tennis_coach.pipeline import load_skeleton
+
+    try:
+        sender.send(("ok", load_skeleton(path, options, progress)[0]))
+    except BaseException as error:  # the parent raises it, whatever it is
+        try:
+            sender.send(("error", error))
+        except Exception:  # an exception that does not pickle: its text
+            sender.send(("error", RuntimeError(f"{type(error).__name__}: {error}")))
+    finally:
+        sender.close()
 
 
 def _load_models(model: Any, correcting: bool) -> tuple[Any, Any]:

@@ -18,6 +18,9 @@ class InputError(Exception):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path is not None else problem)
 
+    def __reduce__(self) -> tuple:  # picklable: it crosses process boundaries (pose, workers)
+        return type(self), (self.path, self.problem)
+
 
 def warn(path: str | Path | None, problem: str) -> None:
     """Tell the user about a doubtful input or result that does not stop the run."""

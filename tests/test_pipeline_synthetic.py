@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import threading
 
 import cv2
@@ -108,6 +110,39 @@ def test_pose_command_writes_every_output(rendered, tmp_path):
     video = probe(f"{stem}.annotated.mp4")
     assert video.n_frames == 40 and (video.width, video.height) == (640, 480)
     assert not list(tmp_path.glob(".*tmp*"))  # no temporary file left behind
+
+
+FORK_CHECK = """
+import json, sys
+from tennis_coach import analysis
+from tennis_coach.errors import InputError
+video, court = sys.argv[1], sys.argv[2]
+assert analysis._can_fork(video)
+forked = analysis.analyze(video).to_dict()
+analysis.FORK_POSE = False
+assert not analysis._can_fork(video)
+assert analysis.analyze(video).to_dict() == forked
+analysis.FORK_POSE = True
+try:
+    analysis.analyze(court)
+except InputError as error:
+    print(json.dumps({"strokes": len(forked["strokes"]), "error": str(error)}))
+"""
+
+
+def test_pose_in_a_forked_process_gives_the_same_analysis_and_errors(rendered, tmp_path):
+    """`analyze` runs a video's pose in a forked process while it loads the models: the same
+    result as in one process, and the child's InputError reaches the caller. (A fresh
+    interpreter: forking is only used where no other thread runs.)"""
+    court = tmp_path / "court.mp4"
+    writer = cv2.VideoWriter(str(court), cv2.VideoWriter_fourcc(*"mp4v"), 30, (160, 120))
+    for _ in range(10):
+        writer.write(np.full((120, 160, 3), 90, np.uint8))
+    writer.release()
+    done = subprocess.run([sys.executable, "-c", FORK_CHECK, str(rendered[1]["video"]),
+                           str(court)], capture_output=True, text=True, check=True)
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["strokes"] >= 1 and out["error"].endswith("no person detected in any frame")
 
 
 def test_demo_command(tmp_path):
