@@ -34,7 +34,7 @@ from tennis_coach.correction.correct import correct_stroke  # noqa: E402
 from tennis_coach.correction.reference import GRID_S, build_library  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.pose.sequence import SkeletonSequence  # noqa: E402
-from tennis_coach.segment import main_stroke  # noqa: E402
+from tennis_coach.segment import OVERHEAD_CLASSES, main_stroke, overhead_contact  # noqa: E402
 
 CACHE = Path(".cache")
 FAULT_SIZES_DEG = (0, 5, 10, 20, 30)
@@ -55,15 +55,18 @@ def strokes7() -> tuple[list[str], list[int], list[SkeletonSequence], list[str]]
     return list(kept.labels), list(groups), skeletons, [str(p) for p in kept.paths]
 
 
-def prepare(skeleton: SkeletonSequence):
-    """Cleaned right-handed sequence, side, and its main stroke (segmenter, else peak speed)."""
+def prepare(skeleton: SkeletonSequence, label: str = ""):
+    """Cleaned right-handed sequence, side, and its main stroke (segmenter, else peak speed),
+    with the contact `analyze` gives a stroke of class `label`."""
     prepared, side = to_right_handed(clean(skeleton)[0])
     stroke, found = main_stroke(prepared)
+    if label in OVERHEAD_CLASSES:
+        stroke = overhead_contact(prepared, stroke)
     return prepared, side, stroke, found
 
 
 def held_out_libraries(labels, groups, skeletons, paths):
-    windows = [expert_window(s, p) for s, p in zip(skeletons, paths)]
+    windows = [expert_window(s, p, label=l) for s, p, l in zip(skeletons, paths, labels)]
     libraries = {}
     for block in sorted(set(groups)):
         train: dict[str, list] = {}
@@ -75,7 +78,7 @@ def held_out_libraries(labels, groups, skeletons, paths):
 
 
 def score(skeleton: SkeletonSequence, label: str, library):
-    prepared, side, stroke, found = prepare(skeleton)
+    prepared, side, stroke, found = prepare(skeleton, label)
     return correct_stroke(prepared, stroke, label, side, library), found
 
 
@@ -162,7 +165,7 @@ def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
         clean_run, _ = score(skeleton, label, library)
         if not clean_run.scored:
             continue
-        prepared, side, stroke, _ = prepare(skeleton)
+        prepared, side, stroke, _ = prepare(skeleton, label)
         fps = prepared.fps
         for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
             if channel in clean_run.deviation.unreliable:
@@ -240,13 +243,13 @@ def run_speed() -> dict:
                 subprocess.run([exe, *args], check=True, capture_output=True)
                 times[name].append(time.perf_counter() - start)
     labels, groups, skeletons, paths = strokes7()
-    library = build_library({l: [expert_window(s, p) for ll, s, p in zip(labels, skeletons, paths)
+    library = build_library({l: [expert_window(s, p, label=ll) for ll, s, p in zip(labels, skeletons, paths)
                                  if ll == l] for l in set(labels)})
     prepared, side, stroke, _ = prepare(skeletons[0])
     correct_stroke(prepared, stroke, labels[0], side, library)  # warm-up
     one = []
     for skeleton, label in zip(skeletons[:40], labels[:40]):
-        prepared, side, stroke, _ = prepare(skeleton)
+        prepared, side, stroke, _ = prepare(skeleton, label)
         start = time.perf_counter()
         correct_stroke(prepared, stroke, label, side, library)
         one.append(time.perf_counter() - start)

@@ -3,6 +3,7 @@
     python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
+    python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -28,11 +29,11 @@ from _shared import require_shared_data, save_results  # noqa: E402
 
 from tennis_coach.analysis import UNCERTAIN_BELOW, _classify  # noqa: E402
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
+                                            cached_skeleton,
                                             stroke_contacts,
                                             block_groups, discover, load_skeletons)
 from tennis_coach.features import pair_matrix  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
-from tennis_coach.pipeline import extract_skeleton  # noqa: E402
 from tennis_coach.segment import strokes_in  # noqa: E402
 
 CACHE = Path(".cache")
@@ -134,13 +135,7 @@ def cmd_segment() -> dict:
           f"({out['strokes7_none']} none, {out['strokes7_several']} several); by class "
           + ", ".join(f"{c} {v:.2f}" for c, v in out["strokes7_exactly_one_by_class"].items()))
     for clip in sorted((require_shared_data() / "serves").glob("*.mp4")):
-        cache = CACHE / "serves" / f"{clip.stem}.json"
-        if cache.exists():
-            from tennis_coach.pose.sequence import load_keypoints
-            skeleton = load_keypoints(cache)
-        else:
-            skeleton = extract_skeleton(clip).skeleton
-            skeleton.save(cache)
+        skeleton = cached_skeleton(clip, CACHE)
         found = strokes_in(to_right_handed(clean(skeleton)[0])[0])
         out["serves"][clip.name] = len(found)
     right = sum(n == 1 for n in out["serves"].values())
@@ -170,11 +165,72 @@ def cmd_grid() -> dict:
     return out
 
 
+LABELS = Path(__file__).resolve().parent / "labels"
+CONTACT_TOLERANCE_FRAMES = 3
+
+
+def _analyzed(clip: Path):
+    """`tennis_coach.analyze` (no correction) on the clip's cached skeleton: the strokes and
+    hitting side a user gets; the most confident stroke's contact frame, or None."""
+    import tennis_coach
+    from tennis_coach.classify.training import pose_cache_path
+
+    cached_skeleton(clip, CACHE)  # makes sure the cache file exists
+    result = tennis_coach.analyze(pose_cache_path(clip, CACHE), correction=None)
+    best = max(result.strokes, key=lambda s: s.probability, default=None)
+    return (None if best is None else best.contact_frame), result.handedness, len(result.strokes)
+
+
+def cmd_labels() -> dict:
+    """Contact frame and hitting hand against the by-eye labels (bench/labels/README.md), and
+    the hitting side on nadal (left-handed) in keypoints_movenet."""
+    import tennis_coach
+
+    data = require_shared_data()
+    out: dict = {}
+    for name, folder in (("strokes7", None), ("serves", data / "serves")):
+        labels = pd.read_csv(LABELS / f"{name}_contacts.csv")
+        if labels.empty:
+            print(f"  {name}: no labels yet")
+            continue
+        rows = []
+        for row in labels.to_dict("records"):
+            clip = (folder or data / "strokes7" / row["class"]) / row["clip"]
+            contact, hand, n = _analyzed(clip)
+            rows.append({"clip": row["clip"], "label_frame": int(row["contact_frame"]),
+                         "found_frame": contact, "label_hand": row["hitting_hand"],
+                         "found_hand": hand, "strokes": n, "sure": row["confidence"] == "sure"})
+        table = pd.DataFrame(rows)
+        off = (table.found_frame - table.label_frame).abs()
+        within = off <= CONTACT_TOLERANCE_FRAMES
+        hand_ok = table.found_hand == table.label_hand
+        out[name] = {"clips": len(table), "contact_within_3_frames": round(float(within.mean()), 3),
+                     "contact_within_3_frames_sure_labels": round(float(within[table.sure].mean()), 3),
+                     "median_abs_offset_frames": float(off.median()),
+                     "handedness_right": round(float(hand_ok.mean()), 3),
+                     "misses": table[~within | ~hand_ok].to_dict("records")}
+        print(f"  {name}: contact within {CONTACT_TOLERANCE_FRAMES} frames of the by-eye label in "
+              f"{within.mean():.1%} of {len(table)} clips ({within[table.sure].mean():.1%} of the "
+              f"'sure' labels; median offset {off.median():.0f} frames); hitting hand right in "
+              f"{hand_ok.mean():.1%}")
+        for miss in out[name]["misses"]:
+            print(f"    {miss['clip']}: contact {miss['found_frame']} vs {miss['label_frame']}, "
+                  f"hand {miss['found_hand']} vs {miss['label_hand']}")
+    shots = sorted(p for p in (data / "keypoints_movenet" / "nadal" / "shots").glob("*.csv")
+                   if not p.name.startswith("neutral"))
+    sides = [tennis_coach.analyze(p, correction=None).handedness for p in shots]
+    out["nadal_left"] = round(float(np.mean([s == "left" for s in sides])), 3)
+    print(f"  nadal (left-handed), keypoints_movenet: read as left-handed in "
+          f"{out['nadal_left']:.1%} of {len(shots)} shots")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["cv", "segment", "grid"])
+    parser.add_argument("what", choices=["cv", "segment", "grid", "labels"])
     args = parser.parse_args()
-    result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid}[args.what]()
+    result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
+              "labels": cmd_labels}[args.what]()
     save_results(f"recognition_{args.what}", result)
 
 

@@ -31,7 +31,8 @@ from tennis_coach.features import mirror_pair
 from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import SegmentConfig, Stroke, strokes_in
+from tennis_coach.segment import (OVERHEAD_CLASSES, SegmentConfig, Stroke, overhead_contact,
+                                  strokes_in)
 
 if TYPE_CHECKING:
     from tennis_coach.classify.training import StrokeModel
@@ -153,6 +154,12 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     prepared, side = to_right_handed(cleaned, handedness)
     strokes = strokes_in(prepared, segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
+    # a serve's or smash's contact is at the top of the swing, once the class is known
+    strokes = [overhead_contact(prepared, stroke, segment_config)
+               if (stroke_class or result.label) in OVERHEAD_CLASSES else stroke
+               for result, stroke in zip(results, strokes)]
+    results = [replace(result, **_span(stroke, prepared))
+               for result, stroke in zip(results, strokes)]
     if library is not None:
         angles = StrokeAngles.from_skeleton(prepared, side)
         results = [replace(result, correction=correct_stroke(
@@ -221,6 +228,13 @@ def _check_model_path(model: Any) -> None:
         from tennis_coach.classify.training import RETRAIN
 
         raise InputError(model, f"model file not found ({RETRAIN})")
+
+
+def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
+    """The `StrokeResult` fields of a stroke's frames, times and phases."""
+    span = stroke.to_dict(sequence)
+    return {name: span[name] for name in ("start_frame", "contact_frame", "end_frame", "start_s",
+                                          "contact_s", "end_s", "phases")}
 
 
 def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: Any,

@@ -14,6 +14,9 @@ right-handed sequence:
   speed lands at or just after the ball, and at the racket's fastest point for a shadow swing);
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
+- a serve's or smash's contact (`overhead_contact`, once the class is known) is where the hitting
+  wrist is highest above the pelvis within the stroke (the arm extended up at the top of the
+  swing), not the speed peak, which falls on the racket drop before it or the swing down after;
 - phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
   the frame where the wrist is farthest from where it will be at contact), *forward swing* (from
   there to contact), *contact* (the contact frame), *follow-through* (after contact to the end).
@@ -23,7 +26,7 @@ Seconds are those of the sequence's frame rate: give a slow-motion clip at its r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -117,6 +120,26 @@ def stroke_at(prepared: SkeletonSequence, contact: int,
     index, wrist = _wrist_path(prepared, config)
     speed = _smoothed_speed(prepared, index, wrist, config)
     return _stroke(speed, wrist, contact, 0, len(speed) - 1, prepared.fps, config)
+
+
+OVERHEAD_CLASSES = ("serve", "smash")
+
+
+def overhead_contact(prepared: SkeletonSequence, stroke: Stroke,
+                     config: SegmentConfig = SegmentConfig()) -> Stroke:
+    """The stroke of a serve or smash with its contact where the hitting wrist is highest within
+    the stroke's frames (see the module docstring), phases around it, the same peak speed; the
+    stroke unchanged when that wrist is not seen there."""
+    index = JOINT_INDEX["right_wrist"]
+    wrist = body_frame(prepared)[:, index]
+    height = wrist[stroke.start:stroke.end, 1]
+    seen = prepared.confidence[stroke.start:stroke.end, index] >= config.min_confidence
+    if not (seen & np.isfinite(height)).any():
+        return stroke
+    contact = stroke.start + int(np.nanargmax(np.where(seen, height, np.nan)))
+    speed = _smoothed_speed(prepared, index, wrist, config)
+    moved = _stroke(speed, wrist, contact, stroke.start, stroke.end - 1, prepared.fps, config)
+    return replace(moved, peak_speed=stroke.peak_speed)
 
 
 def tracked_wrist(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()) -> str:

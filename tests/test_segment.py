@@ -10,7 +10,7 @@ from tennis_coach.kinematics import mirror
 from conftest import STANDING_BODY as STILL
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import COCO17_JOINTS, JOINT_INDEX
-from tennis_coach.segment import PHASES, find_strokes
+from tennis_coach.segment import PHASES, find_strokes, overhead_contact, strokes_in
 
 FPS = 30.0
 CONTACTS_S = (1.5, 4.0, 6.5)
@@ -176,3 +176,17 @@ def test_a_small_bump_next_to_a_stroke_is_not_a_stroke():
     points[:, JOINT_INDEX["right_wrist"], 1] += bump
     strokes = find_strokes(seq.replace(points=points), "right")
     assert len(strokes) == 1 and abs(strokes[0].contact - 2.0 * FPS) <= 2
+
+
+def test_a_serves_contact_is_the_top_of_the_swing_not_the_speed_peak():
+    prepared = prepare(rally(), "right")
+    stroke = strokes_in(prepared)[0]
+    top = overhead_contact(prepared, stroke)
+    height = body_frame(prepared)[:, JOINT_INDEX["right_wrist"], 1]
+    assert top.contact == stroke.start + int(np.argmax(height[stroke.start:stroke.end]))
+    assert top.contact < stroke.contact - 5  # the wrist is highest before the fastest swing
+    assert top.peak_speed == stroke.peak_speed
+    assert [p.name for p in top.phases] == list(PHASES)
+    hidden = prepared.points.copy()
+    hidden[:, JOINT_INDEX["right_wrist"], 2] = 0.0
+    assert overhead_contact(prepared.replace(points=hidden), stroke) == stroke

@@ -20,18 +20,21 @@ from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
 from tennis_coach.kinematics import KinematicsConfig, clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import SegmentConfig, main_stroke
+from tennis_coach.segment import OVERHEAD_CLASSES, SegmentConfig, main_stroke, overhead_contact
 
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
 
 
 def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str = "auto",
                   kinematics: KinematicsConfig = KinematicsConfig(),
-                  segment: SegmentConfig = SegmentConfig()) -> StrokeWindow:
-    """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps)."""
+                  segment: SegmentConfig = SegmentConfig(), label: str = "") -> StrokeWindow:
+    """The window of the main stroke of a one-stroke clip of class `label` (raw skeleton,
+    real-time fps), around the contact `analyze` gives that class."""
     cleaned, _ = clean(skeleton, kinematics)
     prepared, side = to_right_handed(cleaned, handedness)
     stroke, _ = main_stroke(prepared, segment)
+    if label in OVERHEAD_CLASSES:
+        stroke = overhead_contact(prepared, stroke, segment)
     angles = StrokeAngles.from_skeleton(prepared, side)
     return StrokeWindow.around(angles, stroke, prepared.fps, source)
 
@@ -46,7 +49,8 @@ def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", comman
     windows: dict[str, list[StrokeWindow]] = {}
     for path, label, skeleton in tqdm(list(zip(kept.paths, kept.labels, skeletons)),
                                       desc="references", disable=not progress):
-        windows.setdefault(label, []).append(expert_window(skeleton, _relative(path, data)))
+        windows.setdefault(label, []).append(expert_window(skeleton, _relative(path, data),
+                                                           label=label))
     too_few = sorted(label for label, items in windows.items() if len(items) < MIN_EXPERTS)
     if len(too_few) == len(windows):
         raise InputError(data, f"every class has fewer than {MIN_EXPERTS} usable clips")
