@@ -337,7 +337,14 @@ def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
         seq = run.skeleton
     if not seq.torso_length() > 0:
         raise InputError(path, "the skeleton has no size (neck and pelvis at the same point)")
-    return seq.replace(fps=seq.fps * options.slow_motion), run
+    return at_real_time(seq, options.slow_motion), run
+
+
+def at_real_time(sequence: SkeletonSequence, slow_motion: float) -> SkeletonSequence:
+    """A clip that plays `slow_motion` times slower than real time, on real time: its frame
+    rate multiplied and its frame times (a variable-frame-rate clip's) divided by the factor."""
+    times = None if sequence.timestamps_s is None else sequence.timestamps_s / slow_motion
+    return sequence.replace(fps=sequence.fps * slow_motion, timestamps_s=times)
 
 
 def frame_range(seq: SkeletonSequence, start_frame: int, end_frame: int | None,

@@ -10,8 +10,10 @@ right-handed sequence:
   absolute floor, low enough for a slow volley), at least `min_prominence` x its height
   prominent, at least `min_relative_height` x the highest stroke within `relative_window_s` of it
   (a ready-position bounce, a toss or a second bump of the same swing is not a stroke), and
-  `min_separation_s` from a higher stroke; its frame is the *contact* (in 2D the wrist's peak
-  speed lands at or just after the ball, and at the racket's fastest point for a shadow swing);
+  `min_separation_s` from a higher stroke, and not within `edge_margin_s` of the clip's first or
+  last frame (where the filters' edges make the speed jump); its frame is the *contact* (in 2D
+  the wrist's peak speed lands at or just after the ball, and at the racket's fastest point for
+  a shadow swing);
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
 - a serve's or smash's contact (`overhead_contact`, once the class is known) is where the hitting
@@ -56,6 +58,7 @@ class SegmentConfig:
     rest_fraction: float = 0.2
     ready_s: float = 0.3
     max_half_span_s: float = 1.5  # a stroke reaches at most this far either side of contact
+    edge_margin_s: float = 0.15  # no contact this close to the clip's ends (as in `features`)
 
 
 @dataclass(frozen=True)
@@ -203,6 +206,8 @@ def contact_frames(speed: np.ndarray, fps: float, config: SegmentConfig) -> np.n
     times higher or one is within `min_separation_s`.
     """
     peaks, _ = find_peaks(speed, height=config.min_peak_speed)
+    margin = int(config.edge_margin_s * fps)
+    peaks = peaks[(peaks >= margin) & (peaks < len(speed) - margin)]
     if not len(peaks):
         return peaks
     peaks = peaks[peak_prominences(speed, peaks)[0] >= config.min_prominence * speed[peaks]]

@@ -186,6 +186,9 @@ def test_variable_frame_rate_clip_keeps_decoded_frames_and_times(tmp_path):
     assert len(found[0]) == len(found[1]) == 1
     assert abs(found[0][0].contact_frame - found[1][0].contact_frame) <= 2
     assert found[1][0].contact_s == pytest.approx(times_s[found[1][0].contact_frame], abs=0.04)
+    slowed = tennis_coach.analyze(tmp_path / "vfr.mkv", correction=None, slow_motion=2).strokes
+    assert [s.contact_frame for s in slowed] == [found[1][0].contact_frame]  # same frames
+    assert slowed[0].contact_s == pytest.approx(found[1][0].contact_s / 2, abs=0.02)  # real time
 
 
 def test_keypoints_with_nans_and_missing_joints(tmp_path, good_clip):

@@ -320,9 +320,10 @@ class SkeletonSequence:
             if not cleaned <= {0, 1}:
                 raise ValueError("column 'cleaned' must hold 0 or 1")
             times = table["time_s"].to_numpy(float)
-            if fps is None:
+            given = fps is not None  # a given rate replaces the file's times
+            if not given:
                 fps = _fps_from_times(times, frames)
-            regular = np.allclose(times, frames / fps, atol=1e-3)
+            regular = given or np.allclose(times, frames / fps, atol=1e-3)
             return cls(points=points, fps=fps, frame_index=frames, source=str(path),
                        joint_names=names, cleaned=cleaned == {1},
                        timestamps_s=None if regular else times)
@@ -368,7 +369,10 @@ def load_keypoints(path: str | Path, fps: float | None = None,
     data = _read_json(path)
     if isinstance(data, dict) and data.get("format") == FILE_FORMAT:
         seq = SkeletonSequence.from_json_dict(data, path)
-        return seq.replace(fps=fps) if fps else seq
+        if not fps:
+            return seq
+        times = None if seq.timestamps_s is None else seq.timestamps_s * seq.fps / fps
+        return seq.replace(fps=fps, timestamps_s=times)
     if isinstance(data, dict) and "landmarks_data" in data:
         return SkeletonSequence.from_mediapipe_json(path, rate, image_size)
     if isinstance(data, list):
