@@ -169,10 +169,12 @@ def foreground(config=None) -> dict:
     return {"iou_per_clip": per_clip, "iou_median": overall}
 
 
+# OpenCV decoding plus MediaPipe on full frames, for the clip at `clip_path`: run in this
+# process (`bare_loop`) or as a fresh one (`bare_loop_process`), the same code.
 BARE_LOOP = """
-import sys, cv2
+import cv2
 from tennis_coach.pose.mediapipe_backend import BlazePose
-capture = cv2.VideoCapture(sys.argv[1])
+capture = cv2.VideoCapture(clip_path)
 with BlazePose() as pose:
     while True:
         ok, image = capture.read()
@@ -195,23 +197,13 @@ def _timed_process(command: list[str]) -> float:
 
 
 def bare_loop(clip: Path) -> float:
-    """Frames per second of OpenCV decoding plus MediaPipe on full frames, model loading
-    included, in this process (imports warm)."""
-    import cv2
-
-    from tennis_coach.pose.mediapipe_backend import BlazePose
+    """Frames per second of `BARE_LOOP`, model loading included, in this process (imports
+    warm)."""
+    from tennis_coach.video import probe
 
     started = time.perf_counter()
-    capture = cv2.VideoCapture(str(clip))
-    n = 0
-    with BlazePose() as pose:
-        while True:
-            ok, image = capture.read()
-            if not ok:
-                break
-            pose.process(image)
-            n += 1
-    return n / (time.perf_counter() - started)
+    exec(BARE_LOOP, {"clip_path": str(clip)})
+    return probe(clip).n_frames / (time.perf_counter() - started)
 
 
 def pose_command(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> float:
@@ -233,7 +225,8 @@ def bare_loop_process(clip: Path) -> float:
     """`bare_loop` as a whole fresh process pinned to one core (its imports counted)."""
     from tennis_coach.video import probe
 
-    return probe(clip).n_frames / _timed_process([sys.executable, "-c", BARE_LOOP, str(clip)])
+    code = "import sys\nclip_path = sys.argv[1]\n" + BARE_LOOP
+    return probe(clip).n_frames / _timed_process([sys.executable, "-c", code, str(clip)])
 
 
 def pose_process(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> float:

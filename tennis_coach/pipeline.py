@@ -297,12 +297,11 @@ def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info
     seq = SkeletonSequence.from_joint_arrays(raw[..., :2], conf, BLAZEPOSE_LANDMARKS, info.fps,
                                              image_size=(info.width, info.height),
                                              frame_index=indices, source=source)
-    probe = seq.replace(timestamps_s=times_s) if len(times_s) > 2 and (
+    timed = seq.replace(timestamps_s=times_s) if len(times_s) > 2 and (
         np.diff(times_s) > 0).all() else seq
-    if not probe.variable_rate:
+    if not timed.variable_rate:
         return seq, False
-    fps = 1.0 / float(np.median(np.diff(times_s)))
-    return probe.replace(fps=fps), True
+    return timed.replace(fps=1.0 / float(np.median(np.diff(times_s)))), True
 
 
 # ----- the `pose` command ---------------------------------------------------------------------

@@ -8,10 +8,11 @@ whole-stroke offset (its median over the stroke, per channel, against the expert
 spread) and the local deviation left in each phase (against the experts' local spread at that
 instant, z). Channels whose measurement is unreliable in this stroke (known in under
 `MIN_VALID_FRACTION` of the window's samples that have a skeleton, so a stroke near the clip's
-start or end is judged on the part inside the clip; a spike, out and back by more than `SPIKE_DEG`; or a jump of
-more than `MAX_STEP_DEG` between two samples, faster than any joint moves) are dropped with the
-reason. A fast swing (an elbow extending by 60-110 deg in 1/30 s in a serve) is not a spike. Timing: each phase's duration in the student's time over the
-reference's (from the DTW path).
+start or end is judged on the part inside the clip; a spike, out and back by more than
+`SPIKE_DEG`; or a jump of more than `MAX_STEP_DEG` between two samples, faster than any joint
+moves) are dropped with the reason. A fast swing (an elbow extending by 60-110 deg in 1/30 s in a
+serve) is not a spike. Timing: each phase's duration in the student's time over the reference's
+(from the DTW path).
 """
 
 from __future__ import annotations
