@@ -4,6 +4,7 @@
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
+    python bench/bench_recognition.py hands     # hand model: leave-one-group-out, through analyze
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -18,6 +19,7 @@ say so when quoting the counts. Results in bench/results/recognition_<what>.json
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -27,14 +29,14 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import UNCERTAIN_BELOW, _classify  # noqa: E402
+from tennis_coach.analysis import UNCERTAIN_BELOW, _classify, _stroke_side  # noqa: E402
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
                                             cached_skeleton,
                                             stroke_contacts,
                                             block_groups, discover, load_skeletons)
 from tennis_coach.features import pair_matrix  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
-from tennis_coach.segment import strokes_in  # noqa: E402
+from tennis_coach.segment import SegmentConfig, strokes_in  # noqa: E402
 
 CACHE = Path(".cache")
 OPTIONS = TrainingOptions()
@@ -47,11 +49,15 @@ def strokes7():
     return skeletons, np.array(dataset.labels), groups, [str(p) for p in dataset.paths]
 
 
-def analyze_path(skeleton, model: StrokeModel) -> tuple[str | None, float, int]:
-    """(label of the most confident stroke or None, its probability, strokes found)."""
+def analyze_path(skeleton, model: StrokeModel, hands=None) -> tuple[str | None, float, int]:
+    """(label of the most confident stroke or None, its probability, strokes found); the hitting
+    side read by the hand model `hands` as `analyze` does (none: the wrist-speed side)."""
     cleaned, _ = clean(skeleton, model.feature_config.kinematics)
-    prepared, _ = to_right_handed(cleaned, "auto")
+    prepared, side = to_right_handed(cleaned, "auto")
     strokes = strokes_in(prepared)
+    if hands is not None:
+        _, prepared, strokes = _stroke_side(hands, skeleton, cleaned, side, prepared, strokes,
+                                            SegmentConfig())
     results = [_classify(skeleton, stroke, k, model) for k, stroke in enumerate(strokes)]
     if not results:
         return None, 0.0, 0
@@ -74,12 +80,15 @@ def cmd_cv() -> dict:
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
     n = len(labels)
     user, window, confidence, counts = [None] * n, [None] * n, [0.0] * n, [0] * n
+    hand_labels, hand_X = _hand_training_set()
     for block in np.unique(groups):
         train = groups != block
         estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])
         model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
+        hands = _hand_model_without(hand_labels, hand_X, f"strokes7 clips {4 * block + 1}-"
+                                                         f"{4 * block + 4}")
         for i in np.flatnonzero(~train):
-            user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model)
+            user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model, hands)
             window[i] = model.classes[int(np.argmax(model.predict_proba(X[i])))]
         print(f"  block {block}: done", flush=True)
     out = {"analyze_path": scores(labels, user), "true_window": scores(labels, window),
@@ -225,12 +234,99 @@ def cmd_labels() -> dict:
     return out
 
 
+HAND_LABELS = LABELS / "hands_training.csv"
+LEFT_HANDED_MATCHES = ("nadal",)  # keypoints_movenet: the other matches' players are right-handed
+
+
+def hand_label_table(data: Path) -> pd.DataFrame:
+    """file (relative to the shared data folder), hitting_hand, group of every hand-labelled
+    stroke: the by-eye labels of strokes7 (groups: the CV blocks of clip numbers) and serves, and
+    keypoints_movenet's forehand, backhand and serve shots (groups: matches)."""
+    rows = []
+    for name in ("strokes7_contacts.csv", "strokes7_hands.csv"):
+        for row in pd.read_csv(LABELS / name).to_dict("records"):
+            block = (int(re.search(r"(\d+)\.", row["clip"]).group(1)) - 1) // 4
+            rows.append((f"strokes7/{row['class']}/{row['clip']}", row["hitting_hand"],
+                         f"strokes7 clips {4 * block + 1}-{4 * block + 4}"))
+    for row in pd.read_csv(LABELS / "serves_contacts.csv").to_dict("records"):
+        rows.append((f"serves/{row['clip']}", row["hitting_hand"], "serves"))
+    for match in sorted(p for p in (data / "keypoints_movenet").iterdir() if p.is_dir()):
+        hand = "left" if match.name in LEFT_HANDED_MATCHES else "right"
+        rows += [(str(shot.relative_to(data)), hand, f"movenet {match.name}")
+                 for shot in sorted((match / "shots").glob("*.csv"))
+                 if not shot.name.startswith("neutral")]
+    return pd.DataFrame(rows, columns=["file", "hitting_hand", "group"])
+
+
+def _source(group: str) -> str:
+    return ("nadal" if group == "movenet nadal" else "movenet others" if group.startswith("movenet")
+            else group.split()[0])
+
+
+def _hand_training_set():
+    """The hand labels (written to `HAND_LABELS`) and their mirror-pair features."""
+    from tennis_coach.classify.handedness import label_pairs, read_hand_labels
+
+    data = require_shared_data()
+    hand_label_table(data).to_csv(HAND_LABELS, index=False)
+    labels = read_hand_labels(HAND_LABELS, data)
+    return labels, label_pairs(labels, CACHE, OPTIONS.feature_config, progress=False)
+
+
+def _hand_model_without(labels, X: np.ndarray, group: str):
+    """A hand model trained on every labelled file outside `group` (a held-out fold)."""
+    from tennis_coach.classify.handedness import HandednessClassifier, HandModel
+
+    train = labels.groups != group
+    if train.all():
+        raise ValueError(f"no hand label in group {group!r}")
+    return HandModel(HandednessClassifier().fit(X[train], labels.hands[train]))
+
+
+def cmd_hands() -> dict:
+    """The hand model, leave-one-group-out: the hand `tennis_coach.analyze` reports with the
+    model trained on the other groups, the model alone on the main stroke, and the wrist-speed
+    rule, per source (strokes7 by-eye, serves by-eye, nadal, the other matches)."""
+    import tennis_coach
+    from tennis_coach.classify.training import load_model, pose_cache_path
+    from tennis_coach.kinematics import detect_handedness
+
+    labels, X = _hand_training_set()
+    data = require_shared_data()
+    stroke_model = load_model()
+    rows = []
+    for group in np.unique(labels.groups):
+        test = np.flatnonzero(labels.groups == group)
+        fold = _hand_model_without(labels, X, group)
+        alone = fold.estimator.predict(X[test])
+        for k, hand in zip(test, alone):
+            path = labels.paths[k]
+            source = pose_cache_path(path, CACHE) if path.suffix == ".mp4" else path
+            result = tennis_coach.analyze(source, stroke_model, correction=None, hand_model=fold)
+            rule = detect_handedness(clean(cached_skeleton(path, CACHE).uniform())[0])
+            rows.append({"file": str(path.relative_to(data)), "source": _source(group),
+                         "label": labels.hands[k], "analyze": result.handedness,
+                         "model_alone": hand, "wrist_speed": rule})
+    found = pd.DataFrame(rows)
+    out: dict = {"files": len(found), "labels": str(HAND_LABELS.relative_to(LABELS.parent.parent))}
+    for source, part in found.groupby("source"):
+        out[source] = {way: {"correct": round(float((part[way] == part.label).mean()), 3),
+                             "wrong": int((part[way] != part.label).sum())}
+                       for way in ("analyze", "model_alone", "wrist_speed")}
+        out[source]["files"] = len(part)
+        out[source]["wrong_through_analyze"] = part[part.analyze != part.label].file.tolist()
+        print(f"  {source} ({len(part)}): through analyze {out[source]['analyze']['correct']:.1%}"
+              f", model alone {out[source]['model_alone']['correct']:.1%}, wrist-speed rule "
+              f"{out[source]['wrist_speed']['correct']:.1%}")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["cv", "segment", "grid", "labels"])
+    parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands"])
     args = parser.parse_args()
     result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
-              "labels": cmd_labels}[args.what]()
+              "labels": cmd_labels, "hands": cmd_hands}[args.what]()
     save_results(f"recognition_{args.what}", result)
 
 

@@ -3,8 +3,9 @@
 The skeleton comes from the pose pipeline (video) or from the keypoint file, at real-time frame
 rate (`slow_motion`: the clip plays that many times slower, so times in the result are real
 seconds; frame numbers are the clip's); the hitting side is
-decided once for the whole clip (`handedness`, or detected); strokes are found by
-`segment.strokes_in` and each one is classified by the stroke model (default: the shipped
+decided once for the whole clip (`handedness`, or read from the strokes by the hand model,
+`classify.handedness`, after a first segmentation on the faster wrist's side); strokes are
+found by `segment.strokes_in` and each one is classified by the stroke model (default: the shipped
 strokes7 model) from the features of its window around contact. Each stroke is then corrected
 and scored against the expert reference of its class (`tennis_coach.correction`): score, joint
 and phase scores, ranked advice, the tracking model's mode and the reference used.
@@ -27,20 +28,20 @@ from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.config import CorrectionConfig
 from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
 from tennis_coach.errors import InputError
-from tennis_coach.features import mirror_pair
+from tennis_coach.features import mirror_pair, stroke_window
 from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import (OVERHEAD_CLASSES, SegmentConfig, Stroke, overhead_contact,
-                                  strokes_in)
+from tennis_coach.segment import (OVERHEAD_CLASSES, SegmentConfig, Stroke, main_stroke,
+                                  overhead_contact, strokes_in)
 
 if TYPE_CHECKING:
+    from tennis_coach.classify.handedness import HandModel
     from tennis_coach.classify.training import StrokeModel
     from tennis_coach.correction.correct import StrokeCorrection
 
 FORK_POSE = True  # run a video's pose in a forked process while this one loads the models
 UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
-FEATURE_MARGIN_S = 0.5  # real seconds kept beyond the feature windows: filter edges fall outside
 
 
 @dataclass(frozen=True)
@@ -122,14 +123,19 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             segment_config: SegmentConfig = SegmentConfig(), progress: bool = False,
             reference: ReferenceLibrary | str | Path | None = None,
             correction: CorrectionConfig | None = CorrectionConfig(),
-            stroke_class: str | None = None) -> AnalysisResult:
+            stroke_class: str | None = None,
+            hand_model: HandModel | str | Path | bool | None = None
+            ) -> AnalysisResult:
     """Find, classify and score every stroke of a video or keypoint file.
 
     `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
     real time the clip plays; `pose_options` is a `pipeline.PoseOptions`; `reference` is a
     library or its file (default: the shipped one); `correction=None` skips the scores;
     `stroke_class` scores every stroke against that class's reference (the coach knows which
-    stroke was filmed) instead of the classifier's label.
+    stroke was filmed) instead of the classifier's label. With `handedness` "auto" the hitting
+    side is read from the strokes by `hand_model` (a `HandModel` or its file; default: the
+    shipped one; False: the faster wrist's side only), after a first segmentation on the
+    faster wrist's side.
     """
     from tennis_coach.pipeline import PoseOptions
 
@@ -144,15 +150,19 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     if library is not None and stroke_class is not None and library.get(stroke_class) is None:
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
-    _check_model_path(model)
-    skeleton, (stroke_model, correct_stroke) = _skeleton_and_models(
-        path, options, progress, model, library is not None)
+    _check_model_paths(model, hand_model)
+    skeleton, (stroke_model, correct_stroke, hands) = _skeleton_and_models(
+        path, options, progress, model, library is not None,
+        hand_model if handedness == "auto" else False)
     decoded_frames = skeleton.n_frames
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     prepared, side = to_right_handed(cleaned, handedness)
     strokes = strokes_in(prepared, segment_config)
+    if hands is not None:
+        side, prepared, strokes = _stroke_side(hands, skeleton, cleaned, side, prepared, strokes,
+                                               segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
     # a serve's or smash's contact is at the top of the swing, once the class is known
     strokes = [overhead_contact(prepared, stroke, segment_config)
@@ -175,7 +185,8 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
                         pose_options: Any, progress: bool, reference: Path | None = None,
                         correction: CorrectionConfig | None = CorrectionConfig(),
                         report: bool = False, video: bool = False,
-                        stroke_class: str | None = None) -> AnalysisResult:
+                        stroke_class: str | None = None, hand_model: Path | None = None
+                        ) -> AnalysisResult:
     """`tennis-coach analyze`: print the strokes, write `<clip>.analysis.json` (and the report
     page and annotated video when asked)."""
     from tennis_coach.pipeline import KEYPOINT_SUFFIXES
@@ -183,7 +194,8 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
     if video and Path(clip).suffix.lower() in KEYPOINT_SUFFIXES:
         raise InputError(clip, "--video needs a video input, not a keypoint file")
     result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
-                     reference=reference, correction=correction, stroke_class=stroke_class)
+                     reference=reference, correction=correction, stroke_class=stroke_class,
+                     hand_model=hand_model)
     stem = output_stem(clip)
     path = result.save(outdir / f"{stem}.analysis.json")
     print(result.summary())
@@ -206,12 +218,8 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
     The model averages over the stroke and its mirror image, so the hitting side found for
     segmentation does not change the class.
     """
-    config = model.feature_config
-    reach_s = max(config.before_contact_s, config.after_contact_s, config.context_s)
-    reach = int((reach_s + FEATURE_MARGIN_S) * skeleton.fps)
-    first = max(0, stroke.contact - reach)
-    window = skeleton.slice_frames(first, min(stroke.contact + reach + 1, skeleton.n_frames))
-    proba = model.predict_proba(mirror_pair(window, stroke.contact - first, config))
+    window, contact = stroke_window(skeleton, stroke.contact, model.feature_config)
+    proba = model.predict_proba(mirror_pair(window, contact, model.feature_config))
     best = int(np.argmax(proba))
     span = stroke.to_dict(skeleton)
     return StrokeResult(
@@ -222,12 +230,29 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
 
 
-def _check_model_path(model: Any) -> None:
-    """The cheap part of the model file's checks, before any work (the rest while pose runs)."""
-    if model is not None and not hasattr(model, "predict_proba") and not Path(model).is_file():
-        from tennis_coach.classify.training import RETRAIN
+def _stroke_side(hands: HandModel, skeleton: SkeletonSequence, cleaned: SkeletonSequence,
+                 side: str, prepared: SkeletonSequence, strokes: list[Stroke],
+                 config: SegmentConfig) -> tuple[str, SkeletonSequence, list[Stroke]]:
+    """The hitting side read from the strokes found on the wrist-speed `side` (or from the
+    main stroke when none counts), with the prepared skeleton and strokes of that side: the
+    strokes are found again when the side changes."""
+    contacts = [s.contact for s in strokes] or [main_stroke(prepared, config)[0].contact]
+    found = hands.side(skeleton, contacts)
+    if found == side:
+        return side, prepared, strokes
+    prepared, _ = to_right_handed(cleaned, found)
+    return found, prepared, strokes_in(prepared, config)
 
-        raise InputError(model, f"model file not found ({RETRAIN})")
+
+def _check_model_paths(model: Any, hand_model: Any) -> None:
+    """The cheap part of the model files' checks, before any work (the rest while pose runs)."""
+    for given, hands in ((model, False), (hand_model, True)):
+        if isinstance(given, (str, Path)) and not Path(given).is_file():
+            # imported here: the modules load scikit-learn, which the pose start must not wait for
+            from tennis_coach.classify.handedness import RETRAIN_HANDS
+            from tennis_coach.classify.training import RETRAIN
+
+            raise InputError(given, f"model file not found ({RETRAIN_HANDS if hands else RETRAIN})")
 
 
 def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
@@ -238,7 +263,8 @@ def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
 
 
 def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: Any,
-                         correcting: bool) -> tuple[SkeletonSequence, tuple[Any, Any]]:
+                         correcting: bool, hand_model: Any = None
+                         ) -> tuple[SkeletonSequence, tuple[Any, Any, Any]]:
     """The clip's skeleton and the models, side by side: the stroke model (scikit-learn) and
     the tracking model (numba) load while the pose runs. A video's pose runs in a forked
     process when that is safe (`_can_fork`): two threads of one process take turns at the
@@ -255,7 +281,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
         child.start()
         sender.close()
         try:
-            models = _load_models(model, correcting)
+            models = _load_models(model, correcting, hand_model)
             status, value = receiver.recv()
         finally:
             receiver.close()
@@ -264,7 +290,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
             raise value
         return value, models
     with ThreadPoolExecutor(max_workers=1) as pool:
-        loading = pool.submit(_load_models, model, correcting)
+        loading = pool.submit(_load_models, model, correcting, hand_model)
         skeleton, _ = load_skeleton(path, options, progress)
         return skeleton, loading.result()
 
@@ -295,18 +321,23 @@ def _pose_in_child(sender: Any, path: str | Path, options: Any, progress: bool) 
         sender.close()
 
 
-def _load_models(model: Any, correcting: bool) -> tuple[Any, Any]:
-    """The stroke model, and the correction's entry point with its compiled kernel loaded."""
+def _load_models(model: Any, correcting: bool, hand_model: Any = None) -> tuple[Any, Any, Any]:
+    """The stroke model, the correction's entry point with its compiled kernel loaded (when
+    `correcting`) and the hand model (`hand_model`: a `HandModel`, its file, None for the
+    shipped one, False for none)."""
+    from tennis_coach.classify.handedness import HandModel, load_hand_model
     from tennis_coach.classify.training import StrokeModel, load_model
 
     stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
+    hands = (None if hand_model is False else hand_model if isinstance(hand_model, HandModel)
+             else load_hand_model(hand_model))
     if not correcting:
-        return stroke_model, None
+        return stroke_model, None, hands
     from tennis_coach.correction.correct import correct_stroke
     from tennis_coach.correction.target import warm_up
 
     warm_up()
-    return stroke_model, correct_stroke
+    return stroke_model, correct_stroke, hands
 
 
 def _library(reference: ReferenceLibrary | str | Path | None) -> tuple[ReferenceLibrary, str]:

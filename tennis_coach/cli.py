@@ -103,9 +103,14 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="the clip plays FACTOR times slower than real time (e.g. 4)")
     analyze_hand = analyze.add_mutually_exclusive_group()
     analyze_hand.add_argument("--left-handed", dest="handedness", action="store_const",
-                              const="left", help="the player is left-handed (default: detected)")
+                              const="left", help="the player is left-handed (default: read "
+                                                 "from the strokes by the hand model)")
     analyze_hand.add_argument("--right-handed", dest="handedness", action="store_const",
-                              const="right", help="the player is right-handed (default: detected)")
+                              const="right", help="the player is right-handed (default: read "
+                                                  "from the strokes by the hand model)")
+    analyze.add_argument("--hand-model", type=Path, default=None,
+                         help="hand model file (default: the shipped one; see `tennis-coach "
+                              "handedness train`)")
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
@@ -149,6 +154,20 @@ def _build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--missing-ok", action="store_true",
                           help="a missing clip gets its row with the reason instead of "
                                "refusing the roster")
+
+    handedness = sub.add_parser("handedness", help="the model that reads the hitting hand")
+    handedness_sub = handedness.add_subparsers(dest="handedness_command", required=True)
+    hands_train = handedness_sub.add_parser(
+        "train", help="train the hand model from clips or keypoint files with their hand")
+    hands_train.add_argument("labels", type=Path,
+                             help="CSV with columns file, hitting_hand (right/left) and "
+                                  "optionally group (kept on one side of each CV fold)")
+    hands_train.add_argument("-o", "--output", type=Path, required=True,
+                             help="model file to write (.skops); its card goes beside it")
+    hands_train.add_argument("--root", type=Path, default=None,
+                             help="folder the CSV's files are relative to (default: the CSV's)")
+    hands_train.add_argument("--cache-dir", type=Path, default=Path(".cache"),
+                             help="where pose results of videos are cached (default .cache)")
 
     reference = sub.add_parser("reference", help="expert reference libraries")
     reference_sub = reference.add_subparsers(dest="reference_command", required=True)
@@ -219,7 +238,8 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
         args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
                         progress=not args.quiet, reference=args.reference, correction=correction,
-                        report=args.report, video=args.video, stroke_class=args.stroke)
+                        report=args.report, video=args.video, stroke_class=args.stroke,
+                        hand_model=args.hand_model)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
@@ -232,6 +252,18 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
     print(result.describe())
 
 
+def _cmd_handedness(args: argparse.Namespace) -> None:
+    from tennis_coach.classify.handedness import train_hand_model
+
+    command = (f"tennis-coach handedness train {args.labels} -o {args.output}"
+               + (f" --root {args.root}" if args.root else ""))
+    card = train_hand_model(args.labels, args.output, args.root, args.cache_dir, command,
+                            progress=not args.quiet)
+    print(f"{card['files']} files ({card['hands']['right']} right, {card['hands']['left']} "
+          f"left); leave-one-group-out correct {card['leave_one_group_out']['correct']:.3f}")
+    print(f"wrote {args.output} and its card")
+
+
 def _cmd_reference(args: argparse.Namespace) -> None:
     from tennis_coach.correction.build import run_build_command
 
@@ -241,7 +273,7 @@ def _cmd_reference(args: argparse.Namespace) -> None:
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
             "train": _cmd_train, "analyze": _cmd_analyze, "evaluate": _cmd_evaluate,
-            "reference": _cmd_reference}
+            "handedness": _cmd_handedness, "reference": _cmd_reference}
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

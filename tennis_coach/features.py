@@ -58,6 +58,7 @@ ANGLE_COLUMNS: tuple[str, ...] = (
 )
 SIDES = ("right", "left")
 SUMMARY_STATS: tuple[str, ...] = ("mean", "std", "min", "max")
+WINDOW_MARGIN_S = 0.5  # real seconds `stroke_window` keeps beyond the features' reach
 # Occupancy grid of a wrist in the body frame (torso lengths): x across, y up from the pelvis.
 GRID_X = np.array([-np.inf, -1.0, -0.4, 0.0, 0.4, 1.0, np.inf])
 GRID_Y = np.array([-np.inf, -0.5, 0.3, 1.0, 1.5, np.inf])
@@ -209,6 +210,17 @@ def mirror_pair(sequence: SkeletonSequence, contact: int | None = None,
     """(2, F) features of the stroke and of its mirror image, both read as right-handed."""
     return np.stack([stroke_features(seq, "right", contact, config)
                      for seq in (sequence, mirror(sequence))])
+
+
+def stroke_window(sequence: SkeletonSequence, contact: int,
+                  config: FeatureConfig = FeatureConfig()) -> tuple[SkeletonSequence, int]:
+    """The frames the features of the stroke at `contact` read, with `WINDOW_MARGIN_S` more on
+    each side (the filters' edges fall outside), and the contact's position in them."""
+    reach_s = max(config.before_contact_s, config.after_contact_s, config.context_s)
+    reach = int((reach_s + WINDOW_MARGIN_S) * sequence.fps)
+    first = max(0, contact - reach)
+    return (sequence.slice_frames(first, min(contact + reach + 1, sequence.n_frames)),
+            contact - first)
 
 
 def stroke_channels(sequence: SkeletonSequence, handedness: str = "auto",

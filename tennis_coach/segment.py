@@ -86,9 +86,10 @@ class Stroke:
         frames, times = sequence.frame_index, sequence.time_s
         last = sequence.n_frames - 1
 
-        def span(start: int, end: int) -> dict[str, Any]:
-            return {"start_frame": int(frames[start]), "end_frame": int(frames[end - 1]),
-                    "start_s": round(float(times[start]), 3),
+        def span(start: int, end: int) -> dict[str, Any]:  # an empty last phase: the last frame
+            return {"start_frame": int(frames[min(start, last)]),
+                    "end_frame": int(frames[min(end, last + 1) - 1]),
+                    "start_s": round(float(times[min(start, last)]), 3),
                     "end_s": round(float(times[min(end, last)]), 3)}
 
         return {**span(self.start, self.end), "contact_frame": int(frames[self.contact]),
@@ -135,11 +136,13 @@ def overhead_contact(prepared: SkeletonSequence, stroke: Stroke,
     stroke unchanged when that wrist is not seen there."""
     index = JOINT_INDEX["right_wrist"]
     wrist = body_frame(prepared)[:, index]
-    height = wrist[stroke.start:stroke.end, 1]
-    seen = prepared.confidence[stroke.start:stroke.end, index] >= config.min_confidence
+    margin = int(config.edge_margin_s * prepared.fps)  # as for speed peaks: not at the ends
+    first, stop = max(stroke.start, margin), min(stroke.end, prepared.n_frames - margin)
+    height = wrist[first:stop, 1]
+    seen = prepared.confidence[first:stop, index] >= config.min_confidence
     if not (seen & np.isfinite(height)).any():
         return stroke
-    contact = stroke.start + int(np.nanargmax(np.where(seen, height, np.nan)))
+    contact = first + int(np.nanargmax(np.where(seen, height, np.nan)))
     speed = _smoothed_speed(prepared, index, wrist, config)
     moved = _stroke(speed, wrist, contact, stroke.start, stroke.end - 1, prepared.fps, config)
     return replace(moved, peak_speed=stroke.peak_speed)

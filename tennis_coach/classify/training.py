@@ -59,6 +59,8 @@ TRUSTED_TYPES = (
     "tennis_coach.kinematics.KinematicsConfig",
     "sklearn.calibration._CalibratedClassifier",
     "sklearn.calibration._SigmoidCalibration",
+    "tennis_coach.classify.handedness.HandModel",
+    "tennis_coach.classify.handedness.HandednessClassifier",
 )
 VERSIONED = ("tennis-coach", "numpy", "scipy", "scikit-learn", "skops")
 RETRAIN = "retrain with `tennis-coach train DATA -o MODEL.skops`"
@@ -363,32 +365,37 @@ def load_model(path: str | Path | None = None) -> StrokeModel:
     The file is read with skops, which builds only the types in `TRUSTED_TYPES` (never runs
     code from the file); anything else gets one InputError saying what the file is.
     """
+    return read_skops(Path(path) if path is not None else DEFAULT_MODEL, StrokeModel,
+                      MODEL_FORMAT, "stroke model", RETRAIN)
+
+
+def read_skops(path: Path, kind: type, model_format: str, what: str, retrain: str) -> Any:
+    """An object of type `kind` and `model_format` from a skops archive built only from
+    `TRUSTED_TYPES`; InputError (ending with `retrain`) for anything else."""
     import skops.io as sio
 
-    path = Path(path) if path is not None else DEFAULT_MODEL
     if not path.is_file():
-        raise InputError(path, f"model file not found ({RETRAIN})")
+        raise InputError(path, f"model file not found ({retrain})")
     if not zipfile.is_zipfile(path):
-        raise InputError(path, f"not a readable model file: {_foreign_kind(path)} ({RETRAIN})")
+        raise InputError(path, f"not a readable model file: {_foreign_kind(path)} ({retrain})")
     try:
         untrusted = sorted(set(sio.get_untrusted_types(file=path)) - set(TRUSTED_TYPES))
     except Exception as error:  # skops raises many types on a zip that is not its own
         raise InputError(path, f"not a readable model file: a zip archive but no skops model "
-                               f"({type(error).__name__}; {RETRAIN})") from None
+                               f"({type(error).__name__}; {retrain})") from None
     if untrusted:
-        raise InputError(path, f"refused: the file holds types a stroke model never has "
-                               f"({', '.join(untrusted[:3])}); use models from `tennis-coach "
-                               f"train`")
+        raise InputError(path, f"refused: the file holds types a {what} never has "
+                               f"({', '.join(untrusted[:3])}); {retrain}")
     try:
         model = sio.load(path, trusted=list(TRUSTED_TYPES))
     except Exception as error:  # the archive's content does not fit these library versions
         raise InputError(path, f"cannot be read with {_versions_text()} "
-                               f"({type(error).__name__}): {RETRAIN}") from None
-    if not isinstance(model, StrokeModel) or model.format != MODEL_FORMAT:
+                               f"({type(error).__name__}): {retrain}") from None
+    if not isinstance(model, kind) or model.format != model_format:
         found = getattr(model, "format", type(model).__name__)
-        raise InputError(path, f"not a tennis_coach stroke model of format {MODEL_FORMAT} "
-                               f"(found {found}): {RETRAIN}")
-    _warn_if_versions_differ(path, model.versions)
+        raise InputError(path, f"not a tennis_coach {what} of format {model_format} "
+                               f"(found {found}): {retrain}")
+    _warn_if_versions_differ(path, model.versions, retrain)
     return model
 
 
@@ -408,13 +415,13 @@ def _versions_text(names: Sequence[str] = ("scikit-learn", "skops")) -> str:
     return ", ".join(f"{name} {installed[name]}" for name in names)
 
 
-def _warn_if_versions_differ(path: Path, made_with: dict[str, str]) -> None:
+def _warn_if_versions_differ(path: Path, made_with: dict[str, str], retrain: str) -> None:
     """Warn when the model was made with another minor version of scikit-learn."""
     made = made_with.get("scikit-learn", "unknown")
     here = library_versions(("scikit-learn",))["scikit-learn"]
     if made.split(".")[:2] != here.split(".")[:2]:
         warn(path, f"model made with scikit-learn {made}, this is {here}: if the classes look "
-                   f"wrong, {RETRAIN}")
+                   f"wrong, {retrain}")
 
 
 # ----- training --------------------------------------------------------------------------------
