@@ -29,14 +29,14 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import UNCERTAIN_BELOW, _classify, _stroke_side  # noqa: E402
+from tennis_coach.analysis import UNCERTAIN_BELOW, _classify, side_and_strokes  # noqa: E402
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
                                             cached_skeleton,
                                             stroke_contacts,
                                             block_groups, discover, load_skeletons)
 from tennis_coach.features import pair_matrix  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
-from tennis_coach.segment import SegmentConfig, strokes_in  # noqa: E402
+from tennis_coach.segment import strokes_in  # noqa: E402
 
 CACHE = Path(".cache")
 OPTIONS = TrainingOptions()
@@ -53,11 +53,7 @@ def analyze_path(skeleton, model: StrokeModel, hands=None) -> tuple[str | None, 
     """(label of the most confident stroke or None, its probability, strokes found); the hitting
     side read by the hand model `hands` as `analyze` does (none: the wrist-speed side)."""
     cleaned, _ = clean(skeleton, model.feature_config.kinematics)
-    prepared, side = to_right_handed(cleaned, "auto")
-    strokes = strokes_in(prepared)
-    if hands is not None:
-        _, prepared, strokes = _stroke_side(hands, skeleton, cleaned, side, prepared, strokes,
-                                            SegmentConfig())
+    _, _, strokes = side_and_strokes(skeleton, cleaned, "auto", hands)
     results = [_classify(skeleton, stroke, k, model) for k, stroke in enumerate(strokes)]
     if not results:
         return None, 0.0, 0
@@ -75,6 +71,9 @@ def scores(truth: np.ndarray, predicted: list) -> dict:
 
 
 def cmd_cv() -> dict:
+    """Each block: a stroke model trained as `tennis-coach train` does on the other blocks, and
+    a hand model trained without the block's clips; the block's clips through analyze's path
+    with both."""
     skeletons, labels, groups, paths = strokes7()
     X = pair_matrix(skeletons, OPTIONS.feature_config,
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
@@ -83,10 +82,10 @@ def cmd_cv() -> dict:
     hand_labels, hand_X = _hand_training_set()
     for block in np.unique(groups):
         train = groups != block
-        estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])
-        model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
         hands = _hand_model_without(hand_labels, hand_X, f"strokes7 clips {4 * block + 1}-"
                                                          f"{4 * block + 4}")
+        estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])
+        model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
         for i in np.flatnonzero(~train):
             user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model, hands)
             window[i] = model.classes[int(np.argmax(model.predict_proba(X[i])))]

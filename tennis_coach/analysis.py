@@ -158,10 +158,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
-    prepared, side = to_right_handed(cleaned, handedness)
-    strokes = strokes_in(prepared, segment_config)
-    if hands is not None:
-        side, prepared, strokes = _stroke_side(hands, skeleton, cleaned, side, prepared, strokes,
+    side, prepared, strokes = side_and_strokes(skeleton, cleaned, handedness, hands,
                                                segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
     # a serve's or smash's contact is at the top of the swing, once the class is known
@@ -230,12 +227,18 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
 
 
-def _stroke_side(hands: HandModel, skeleton: SkeletonSequence, cleaned: SkeletonSequence,
-                 side: str, prepared: SkeletonSequence, strokes: list[Stroke],
-                 config: SegmentConfig) -> tuple[str, SkeletonSequence, list[Stroke]]:
-    """The hitting side read from the strokes found on the wrist-speed `side` (or from the
-    main stroke when none counts), with the prepared skeleton and strokes of that side: the
-    strokes are found again when the side changes."""
+def side_and_strokes(skeleton: SkeletonSequence, cleaned: SkeletonSequence, handedness: str,
+                     hands: HandModel | None, config: SegmentConfig = SegmentConfig()
+                     ) -> tuple[str, SkeletonSequence, list[Stroke]]:
+    """The hitting side, the cleaned skeleton with that arm on `right_*`, and its strokes.
+
+    `handedness` "auto": the side of the faster wrist first, then (with a hand model) the side
+    `hands` reads from the strokes found there (or from the main stroke when none counts); the
+    strokes are found again when it differs. `skeleton` is the raw one the features read."""
+    prepared, side = to_right_handed(cleaned, handedness)
+    strokes = strokes_in(prepared, config)
+    if hands is None or handedness != "auto":
+        return side, prepared, strokes
     contacts = [s.contact for s in strokes] or [main_stroke(prepared, config)[0].contact]
     found = hands.side(skeleton, contacts)
     if found == side:

@@ -486,8 +486,11 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
 
 def stroke_contacts(skeletons: Sequence[SkeletonSequence],
                     config: FeatureConfig = FeatureConfig()) -> list[int]:
-    """The contact of each one-stroke clip as `analyze` finds it (the segmenter's most prominent
-    stroke, else the wrist's peak speed), so the model learns the windows it will be given."""
+    """The contact of each one-stroke clip as the segmenter finds it on the faster wrist's side
+    (its most prominent stroke, else the wrist's peak speed), the windows `analyze` classifies.
+
+    (Taking them on the side the hand model reads instead, as `analyze` segments, was measured
+    and not kept: block CV through analyze 0.821 against 0.836 for these.)"""
     from tennis_coach.segment import main_stroke
 
     return [main_stroke(prepare(skeleton, "auto", config))[0].contact for skeleton in skeletons]

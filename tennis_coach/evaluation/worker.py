@@ -2,7 +2,7 @@
 
 Each worker process loads the pose model once and reuses it for every clip, restarting its
 graph between clips so that each clip is seen as by a freshly loaded model (the results equal
-`tennis-coach analyze`'s); the stroke model is loaded once per process too.
+`tennis-coach analyze`'s); the stroke and hand models are loaded once per process too.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def _analyze(task: ClipTask) -> Any:
         body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg)
     return analyze(task.clip, stroke_model(options.model), pose_options.handedness,
                    pose_options=pose_options, reference=options.reference,
-                   correction=correction, stroke_class=task.stroke)
+                   correction=correction, stroke_class=task.stroke, hand_model=hand_model())
 
 
 @lru_cache(maxsize=4)
@@ -74,6 +74,14 @@ def stroke_model(path: Path | None) -> Any:
     from tennis_coach.classify.training import load_model
 
     return load_model(path)
+
+
+@lru_cache(maxsize=1)
+def hand_model() -> Any:
+    """The shipped hand model, loaded once per process."""
+    from tennis_coach.classify.handedness import load_hand_model
+
+    return load_hand_model()
 
 
 @contextlib.contextmanager
