@@ -32,11 +32,13 @@ from tennis_coach.classify.training import (block_groups, clip_number, discover,
 from tennis_coach.correction.build import expert_window  # noqa: E402
 from tennis_coach.correction.correct import correct_stroke  # noqa: E402
 from tennis_coach.correction.reference import GRID_S, build_library  # noqa: E402
-from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
+from tennis_coach.kinematics import clean  # noqa: E402
 from tennis_coach.pose.sequence import SkeletonSequence  # noqa: E402
-from tennis_coach.segment import OVERHEAD_CLASSES, main_stroke, overhead_contact  # noqa: E402
+from tennis_coach.segment import main_stroke  # noqa: E402
+from tennis_coach.analysis import helper_models, side_and_strokes  # noqa: E402
 
 CACHE = Path(".cache")
+HELPERS = helper_models()  # the shipped hand and contact models, loaded once
 FAULT_SIZES_DEG = (0, 5, 10, 20, 30)
 FAULT_JOINTS = {"knee": ("knee", ("ankle", "heel", "foot_index"), "right_knee", -1.0),
                 "hip": ("hip", ("knee", "ankle", "heel", "foot_index"), "right_hip", 1.0),
@@ -55,18 +57,22 @@ def strokes7() -> tuple[list[str], list[int], list[SkeletonSequence], list[str]]
     return list(kept.labels), list(groups), skeletons, [str(p) for p in kept.paths]
 
 
-def prepare(skeleton: SkeletonSequence, label: str = ""):
+def prepare(skeleton: SkeletonSequence):
     """Cleaned right-handed sequence, side, and its main stroke (segmenter, else peak speed),
-    with the contact `analyze` gives a stroke of class `label`."""
-    prepared, side = to_right_handed(clean(skeleton)[0])
+    on the side and at the contact `analyze` finds (the shipped hand and contact models)."""
+    hands, contacts = HELPERS
+    side, prepared, _ = side_and_strokes(skeleton, clean(skeleton)[0], "auto", hands)
     stroke, found = main_stroke(prepared)
-    if label in OVERHEAD_CLASSES:
-        stroke = overhead_contact(prepared, stroke)
-    return prepared, side, stroke, found
+    return prepared, side, contacts.refine(prepared, [stroke])[0], found
+
+
+def window(skeleton: SkeletonSequence, source: str):
+    """The expert window `tennis-coach reference build` takes from a clip."""
+    return expert_window(skeleton, source, hand_model=HELPERS[0], contact_model=HELPERS[1])
 
 
 def held_out_libraries(labels, groups, skeletons, paths):
-    windows = [expert_window(s, p, label=l) for s, p, l in zip(skeletons, paths, labels)]
+    windows = [window(s, p) for s, p in zip(skeletons, paths)]
     libraries = {}
     for block in sorted(set(groups)):
         train: dict[str, list] = {}
@@ -78,7 +84,7 @@ def held_out_libraries(labels, groups, skeletons, paths):
 
 
 def score(skeleton: SkeletonSequence, label: str, library):
-    prepared, side, stroke, found = prepare(skeleton, label)
+    prepared, side, stroke, found = prepare(skeleton)
     return correct_stroke(prepared, stroke, label, side, library), found
 
 
@@ -165,7 +171,7 @@ def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
         clean_run, _ = score(skeleton, label, library)
         if not clean_run.scored:
             continue
-        prepared, side, stroke, _ = prepare(skeleton, label)
+        prepared, side, stroke, _ = prepare(skeleton)
         fps = prepared.fps
         for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
             if channel in clean_run.deviation.unreliable:
@@ -243,13 +249,13 @@ def run_speed() -> dict:
                 subprocess.run([exe, *args], check=True, capture_output=True)
                 times[name].append(time.perf_counter() - start)
     labels, groups, skeletons, paths = strokes7()
-    library = build_library({l: [expert_window(s, p, label=ll) for ll, s, p in zip(labels, skeletons, paths)
+    library = build_library({l: [window(s, p) for ll, s, p in zip(labels, skeletons, paths)
                                  if ll == l] for l in set(labels)})
     prepared, side, stroke, _ = prepare(skeletons[0])
     correct_stroke(prepared, stroke, labels[0], side, library)  # warm-up
     one = []
     for skeleton, label in zip(skeletons[:40], labels[:40]):
-        prepared, side, stroke, _ = prepare(skeleton, label)
+        prepared, side, stroke, _ = prepare(skeleton)
         start = time.perf_counter()
         correct_stroke(prepared, stroke, label, side, library)
         one.append(time.perf_counter() - start)

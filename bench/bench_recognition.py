@@ -5,6 +5,7 @@
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
     python bench/bench_recognition.py hands     # hand model: leave-one-group-out, through analyze
+    python bench/bench_recognition.py label-files  # the hand and contact models' training CSVs
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -257,6 +258,30 @@ def hand_label_table(data: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["file", "hitting_hand", "group"])
 
 
+CONTACT_LABELS = LABELS / "contacts_training.csv"
+
+
+def contact_label_table() -> pd.DataFrame:
+    """file (relative to the shared data folder), contact_frame, group of the by-eye contacts
+    the contact model is trained on: the 105 strokes7 clips of `strokes7_contacts_more.csv`
+    (the 35 of `strokes7_contacts.csv` and the serves are kept for measuring)."""
+    rows = []
+    for row in pd.read_csv(LABELS / "strokes7_contacts_more.csv").to_dict("records"):
+        block = (int(re.search(r"(\d+)\.", row["clip"]).group(1)) - 1) // 4
+        rows.append((f"strokes7/{row['class']}/{row['clip']}", int(row["contact_frame"]),
+                     f"strokes7 clips {4 * block + 1}-{4 * block + 4}"))
+    return pd.DataFrame(rows, columns=["file", "contact_frame", "group"])
+
+
+def cmd_label_files() -> dict:
+    """Write the training label files of the hand and contact models (`bench/labels/`)."""
+    hands, contacts = hand_label_table(require_shared_data()), contact_label_table()
+    hands.to_csv(HAND_LABELS, index=False)
+    contacts.to_csv(CONTACT_LABELS, index=False)
+    print(f"  {HAND_LABELS}: {len(hands)} files; {CONTACT_LABELS}: {len(contacts)} files")
+    return {"hand_labels": len(hands), "contact_labels": len(contacts)}
+
+
 def _source(group: str) -> str:
     return ("nadal" if group == "movenet nadal" else "movenet others" if group.startswith("movenet")
             else group.split()[0])
@@ -279,7 +304,7 @@ def _hand_model_without(labels, X: np.ndarray, group: str):
     train = labels.groups != group
     if train.all():
         raise ValueError(f"no hand label in group {group!r}")
-    return HandModel(HandednessClassifier().fit(X[train], labels.hands[train]))
+    return HandModel(HandednessClassifier().fit(X[train], labels.values[train]))
 
 
 def cmd_hands() -> dict:
@@ -304,7 +329,7 @@ def cmd_hands() -> dict:
             result = tennis_coach.analyze(source, stroke_model, correction=None, hand_model=fold)
             rule = detect_handedness(clean(cached_skeleton(path, CACHE).uniform())[0])
             rows.append({"file": str(path.relative_to(data)), "source": _source(group),
-                         "label": labels.hands[k], "analyze": result.handedness,
+                         "label": labels.values[k], "analyze": result.handedness,
                          "model_alone": hand, "wrist_speed": rule})
     found = pd.DataFrame(rows)
     out: dict = {"files": len(found), "labels": str(HAND_LABELS.relative_to(LABELS.parent.parent))}
@@ -322,11 +347,13 @@ def cmd_hands() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands"])
+    parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands",
+                                         "label-files"])
     args = parser.parse_args()
     result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
-              "labels": cmd_labels, "hands": cmd_hands}[args.what]()
-    save_results(f"recognition_{args.what}", result)
+              "labels": cmd_labels, "hands": cmd_hands,
+              "label-files": cmd_label_files}[args.what]()
+    save_results(f"recognition_{args.what.replace('-', '_')}", result)
 
 
 if __name__ == "__main__":

@@ -32,10 +32,10 @@ from tennis_coach.features import mirror_pair, stroke_window
 from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import (OVERHEAD_CLASSES, SegmentConfig, Stroke, main_stroke,
-                                  overhead_contact, strokes_in)
+from tennis_coach.segment import SegmentConfig, Stroke, main_stroke, strokes_in
 
 if TYPE_CHECKING:
+    from tennis_coach.classify.contact import ContactModel
     from tennis_coach.classify.handedness import HandModel
     from tennis_coach.classify.training import StrokeModel
     from tennis_coach.correction.correct import StrokeCorrection
@@ -124,8 +124,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             reference: ReferenceLibrary | str | Path | None = None,
             correction: CorrectionConfig | None = CorrectionConfig(),
             stroke_class: str | None = None,
-            hand_model: HandModel | str | Path | bool | None = None
-            ) -> AnalysisResult:
+            hand_model: HandModel | str | Path | bool | None = None,
+            contact_model: ContactModel | str | Path | bool | None = None) -> AnalysisResult:
     """Find, classify and score every stroke of a video or keypoint file.
 
     `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
@@ -135,7 +135,9 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     stroke was filmed) instead of the classifier's label. With `handedness` "auto" the hitting
     side is read from the strokes by `hand_model` (a `HandModel` or its file; default: the
     shipped one; False: the faster wrist's side only), after a first segmentation on the
-    faster wrist's side.
+    faster wrist's side. Each stroke's contact is then the frame `contact_model` finds most
+    likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
+    wrist-speed peak).
     """
     from tennis_coach.pipeline import PoseOptions
 
@@ -150,10 +152,10 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     if library is not None and stroke_class is not None and library.get(stroke_class) is None:
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
-    _check_model_paths(model, hand_model)
-    skeleton, (stroke_model, correct_stroke, hands) = _skeleton_and_models(
+    _check_model_paths(model, hand_model, contact_model)
+    skeleton, (stroke_model, correct_stroke, hands, contacts) = _skeleton_and_models(
         path, options, progress, model, library is not None,
-        hand_model if handedness == "auto" else False)
+        (hand_model if handedness == "auto" else False, contact_model))
     decoded_frames = skeleton.n_frames
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
@@ -161,10 +163,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     side, prepared, strokes = side_and_strokes(skeleton, cleaned, handedness, hands,
                                                segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
-    # a serve's or smash's contact is at the top of the swing, once the class is known
-    strokes = [overhead_contact(prepared, stroke, segment_config)
-               if (stroke_class or result.label) in OVERHEAD_CLASSES else stroke
-               for result, stroke in zip(results, strokes)]
+    if contacts is not None:  # after classifying: the stroke model reads speed-peak windows
+        strokes = contacts.refine(prepared, strokes, segment_config)
     results = [replace(result, **_span(stroke, prepared))
                for result, stroke in zip(results, strokes)]
     if library is not None:
@@ -182,8 +182,8 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
                         pose_options: Any, progress: bool, reference: Path | None = None,
                         correction: CorrectionConfig | None = CorrectionConfig(),
                         report: bool = False, video: bool = False,
-                        stroke_class: str | None = None, hand_model: Path | None = None
-                        ) -> AnalysisResult:
+                        stroke_class: str | None = None, hand_model: Path | None = None,
+                        contact_model: Path | None = None) -> AnalysisResult:
     """`tennis-coach analyze`: print the strokes, write `<clip>.analysis.json` (and the report
     page and annotated video when asked)."""
     from tennis_coach.pipeline import KEYPOINT_SUFFIXES
@@ -192,7 +192,7 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
         raise InputError(clip, "--video needs a video input, not a keypoint file")
     result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
                      reference=reference, correction=correction, stroke_class=stroke_class,
-                     hand_model=hand_model)
+                     hand_model=hand_model, contact_model=contact_model)
     stem = output_stem(clip)
     path = result.save(outdir / f"{stem}.analysis.json")
     print(result.summary())
@@ -247,15 +247,17 @@ def side_and_strokes(skeleton: SkeletonSequence, cleaned: SkeletonSequence, hand
     return found, prepared, strokes_in(prepared, config)
 
 
-def _check_model_paths(model: Any, hand_model: Any) -> None:
+def _check_model_paths(model: Any, hand_model: Any, contact_model: Any) -> None:
     """The cheap part of the model files' checks, before any work (the rest while pose runs)."""
-    for given, hands in ((model, False), (hand_model, True)):
+    for given, kind in ((model, "stroke"), (hand_model, "hand"), (contact_model, "contact")):
         if isinstance(given, (str, Path)) and not Path(given).is_file():
             # imported here: the modules load scikit-learn, which the pose start must not wait for
+            from tennis_coach.classify.contact import RETRAIN_CONTACTS
             from tennis_coach.classify.handedness import RETRAIN_HANDS
             from tennis_coach.classify.training import RETRAIN
 
-            raise InputError(given, f"model file not found ({RETRAIN_HANDS if hands else RETRAIN})")
+            retrain = {"stroke": RETRAIN, "hand": RETRAIN_HANDS, "contact": RETRAIN_CONTACTS}
+            raise InputError(given, f"model file not found ({retrain[kind]})")
 
 
 def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
@@ -266,8 +268,8 @@ def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
 
 
 def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: Any,
-                         correcting: bool, hand_model: Any = None
-                         ) -> tuple[SkeletonSequence, tuple[Any, Any, Any]]:
+                         correcting: bool, helpers: tuple[Any, Any] = (None, None)
+                         ) -> tuple[SkeletonSequence, tuple[Any, Any, Any, Any]]:
     """The clip's skeleton and the models, side by side: the stroke model (scikit-learn) and
     the tracking model (numba) load while the pose runs. A video's pose runs in a forked
     process when that is safe (`_can_fork`): two threads of one process take turns at the
@@ -284,7 +286,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
         child.start()
         sender.close()
         try:
-            models = _load_models(model, correcting, hand_model)
+            models = _load_models(model, correcting, helpers)
             status, value = receiver.recv()
         finally:
             receiver.close()
@@ -293,7 +295,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
             raise value
         return value, models
     with ThreadPoolExecutor(max_workers=1) as pool:
-        loading = pool.submit(_load_models, model, correcting, hand_model)
+        loading = pool.submit(_load_models, model, correcting, helpers)
         skeleton, _ = load_skeleton(path, options, progress)
         return skeleton, loading.result()
 
@@ -324,23 +326,34 @@ def _pose_in_child(sender: Any, path: str | Path, options: Any, progress: bool) 
         sender.close()
 
 
-def _load_models(model: Any, correcting: bool, hand_model: Any = None) -> tuple[Any, Any, Any]:
+def _load_models(model: Any, correcting: bool, helpers: tuple[Any, Any] = (None, None)
+                 ) -> tuple[Any, Any, Any, Any]:
     """The stroke model, the correction's entry point with its compiled kernel loaded (when
-    `correcting`) and the hand model (`hand_model`: a `HandModel`, its file, None for the
-    shipped one, False for none)."""
-    from tennis_coach.classify.handedness import HandModel, load_hand_model
+    `correcting`), and the hand and contact models (`helper_models`)."""
     from tennis_coach.classify.training import StrokeModel, load_model
 
     stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
-    hands = (None if hand_model is False else hand_model if isinstance(hand_model, HandModel)
-             else load_hand_model(hand_model))
+    hands, contacts = helper_models(*helpers)
     if not correcting:
-        return stroke_model, None, hands
+        return stroke_model, None, hands, contacts
     from tennis_coach.correction.correct import correct_stroke
     from tennis_coach.correction.target import warm_up
 
     warm_up()
-    return stroke_model, correct_stroke, hands
+    return stroke_model, correct_stroke, hands, contacts
+
+
+def helper_models(hand_model: Any = None, contact_model: Any = None) -> tuple[Any, Any]:
+    """The hand and contact models from what is given for each: the model, its file, None for
+    the shipped one, or False for none (then None)."""
+    from tennis_coach.classify.contact import ContactModel, load_contact_model
+    from tennis_coach.classify.handedness import HandModel, load_hand_model
+
+    def resolve(given: Any, kind: type, load: Any) -> Any:
+        return None if given is False else given if isinstance(given, kind) else load(given)
+
+    return (resolve(hand_model, HandModel, load_hand_model),
+            resolve(contact_model, ContactModel, load_contact_model))
 
 
 def _library(reference: ReferenceLibrary | str | Path | None) -> tuple[ReferenceLibrary, str]:

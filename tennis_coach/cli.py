@@ -54,6 +54,16 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
                 _add_common_options(subparser)
 
 
+def _add_label_training_options(parser: argparse.ArgumentParser) -> None:
+    """-o/--output, --root and --cache-dir of `handedness train` and `contact train`."""
+    parser.add_argument("-o", "--output", type=Path, required=True,
+                        help="model file to write (.skops); its card goes beside it")
+    parser.add_argument("--root", type=Path, default=None,
+                        help="folder the CSV's files are relative to (default: the CSV's)")
+    parser.add_argument("--cache-dir", type=Path, default=Path(".cache"),
+                        help="where pose results of videos are cached (default .cache)")
+
+
 def _add_dataset_arguments(parser: argparse.ArgumentParser, clips: str, output: str) -> None:
     """DATA (class-named subfolders), -o/--output and --cache-dir of `train` and `reference build`."""
     parser.add_argument("data", type=Path, help=f"folder of class-named subfolders of {clips}")
@@ -111,6 +121,9 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--hand-model", type=Path, default=None,
                          help="hand model file (default: the shipped one; see `tennis-coach "
                               "handedness train`)")
+    analyze.add_argument("--contact-model", type=Path, default=None,
+                         help="contact model file (default: the shipped one; see `tennis-coach "
+                              "contact train`)")
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
@@ -162,12 +175,16 @@ def _build_parser() -> argparse.ArgumentParser:
     hands_train.add_argument("labels", type=Path,
                              help="CSV with columns file, hitting_hand (right/left) and "
                                   "optionally group (kept on one side of each CV fold)")
-    hands_train.add_argument("-o", "--output", type=Path, required=True,
-                             help="model file to write (.skops); its card goes beside it")
-    hands_train.add_argument("--root", type=Path, default=None,
-                             help="folder the CSV's files are relative to (default: the CSV's)")
-    hands_train.add_argument("--cache-dir", type=Path, default=Path(".cache"),
-                             help="where pose results of videos are cached (default .cache)")
+    _add_label_training_options(hands_train)
+
+    contact = sub.add_parser("contact", help="the model that places the contact frame")
+    contact_sub = contact.add_subparsers(dest="contact_command", required=True)
+    contact_train = contact_sub.add_parser(
+        "train", help="train the contact model from clips or keypoint files with their contact")
+    contact_train.add_argument("labels", type=Path,
+                               help="CSV with columns file, contact_frame (decoded frame, from "
+                                    "0) and optionally group (kept on one side of each CV fold)")
+    _add_label_training_options(contact_train)
 
     reference = sub.add_parser("reference", help="expert reference libraries")
     reference_sub = reference.add_subparsers(dest="reference_command", required=True)
@@ -239,7 +256,7 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
                         progress=not args.quiet, reference=args.reference, correction=correction,
                         report=args.report, video=args.video, stroke_class=args.stroke,
-                        hand_model=args.hand_model)
+                        hand_model=args.hand_model, contact_model=args.contact_model)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
@@ -264,6 +281,19 @@ def _cmd_handedness(args: argparse.Namespace) -> None:
     print(f"wrote {args.output} and its card")
 
 
+def _cmd_contact(args: argparse.Namespace) -> None:
+    from tennis_coach.classify.contact import TOLERANCE_FRAMES, train_contact_model
+
+    command = (f"tennis-coach contact train {args.labels} -o {args.output}"
+               + (f" --root {args.root}" if args.root else ""))
+    card = train_contact_model(args.labels, args.output, args.root, args.cache_dir, command,
+                               progress=not args.quiet)
+    figure = card["leave_one_group_out"][f"within_{TOLERANCE_FRAMES}_frames"]
+    print(f"{card['files']} files; leave-one-group-out: contact within {TOLERANCE_FRAMES} "
+          f"frames of the label in {figure:.1%}")
+    print(f"wrote {args.output} and its card")
+
+
 def _cmd_reference(args: argparse.Namespace) -> None:
     from tennis_coach.correction.build import run_build_command
 
@@ -273,7 +303,7 @@ def _cmd_reference(args: argparse.Namespace) -> None:
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
             "train": _cmd_train, "analyze": _cmd_analyze, "evaluate": _cmd_evaluate,
-            "handedness": _cmd_handedness, "reference": _cmd_reference}
+            "handedness": _cmd_handedness, "contact": _cmd_contact, "reference": _cmd_reference}
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

@@ -16,9 +16,10 @@ right-handed sequence:
   a shadow swing);
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
-- a serve's or smash's contact (`overhead_contact`, once the class is known) is where the hitting
-  wrist is highest above the pelvis within the stroke (the arm extended up at the top of the
-  swing), not the speed peak, which falls on the racket drop before it or the swing down after;
+- `analyze` then moves each contact to the frame the learned contact model finds most likely
+  within the stroke's search span (`search_spans`, `moved_contact`, `classify.contact`): the
+  speed peak lands up to 0.5 s from the ball in half the clips, and a serve's on the racket drop
+  or the swing down;
 - phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
   the frame where the wrist is farthest from where it will be at contact), *forward swing* (from
   there to contact), *contact* (the contact frame), *follow-through* (after contact to the end).
@@ -126,25 +127,38 @@ def stroke_at(prepared: SkeletonSequence, contact: int,
     return _stroke(speed, wrist, contact, 0, len(speed) - 1, prepared.fps, config)
 
 
-OVERHEAD_CLASSES = ("serve", "smash")
+def search_spans(strokes: list[Stroke], n_frames: int, fps: float,
+                 config: SegmentConfig = SegmentConfig()) -> list[tuple[int, int]]:
+    """Per stroke, the frames [first, last] where its contact may be: halfway to the
+    neighbouring strokes' contacts, at most `max_half_span_s` from its own, and not within
+    `edge_margin_s` of the clip's ends (where a clip too short for that margin keeps them)."""
+    reach = int(round(config.max_half_span_s * fps))
+    first, last = clip_span(n_frames, fps, config)
+    contacts = [s.contact for s in strokes]
+    spans = []
+    for k, contact in enumerate(contacts):
+        lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
+        upper = (contact + contacts[k + 1]) // 2 if k + 1 < len(contacts) else n_frames - 1
+        spans.append((max(lower, contact - reach, first), min(upper, contact + reach, last)))
+    return spans
 
 
-def overhead_contact(prepared: SkeletonSequence, stroke: Stroke,
-                     config: SegmentConfig = SegmentConfig()) -> Stroke:
-    """The stroke of a serve or smash with its contact where the hitting wrist is highest within
-    the stroke's frames (see the module docstring), phases around it, the same peak speed; the
-    stroke unchanged when that wrist is not seen there."""
-    index = JOINT_INDEX["right_wrist"]
-    wrist = body_frame(prepared)[:, index]
-    margin = int(config.edge_margin_s * prepared.fps)  # as for speed peaks: not at the ends
-    first, stop = max(stroke.start, margin), min(stroke.end, prepared.n_frames - margin)
-    height = wrist[first:stop, 1]
-    seen = prepared.confidence[first:stop, index] >= config.min_confidence
-    if not (seen & np.isfinite(height)).any():
-        return stroke
-    contact = first + int(np.nanargmax(np.where(seen, height, np.nan)))
+def clip_span(n_frames: int, fps: float, config: SegmentConfig = SegmentConfig()
+              ) -> tuple[int, int]:
+    """The clip's frames [first, last] a contact may be on: not within `edge_margin_s` of its
+    ends, unless the clip is too short for that margin."""
+    margin = int(config.edge_margin_s * fps)
+    return (margin, n_frames - 1 - margin) if n_frames > 2 * margin else (0, n_frames - 1)
+
+
+def moved_contact(prepared: SkeletonSequence, stroke: Stroke, contact: int,
+                  span: tuple[int, int], config: SegmentConfig = SegmentConfig()) -> Stroke:
+    """The stroke around another contact frame within `span` (motion start and end, phases
+    found again around it), keeping its peak speed."""
+    index, wrist = _wrist_path(prepared, config)
     speed = _smoothed_speed(prepared, index, wrist, config)
-    moved = _stroke(speed, wrist, contact, stroke.start, stroke.end - 1, prepared.fps, config)
+    lower, upper = min(span[0], stroke.start), max(span[1], stroke.end - 1)
+    moved = _stroke(speed, wrist, contact, lower, upper, prepared.fps, config)
     return replace(moved, peak_speed=stroke.peak_speed)
 
 

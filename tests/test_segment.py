@@ -10,7 +10,8 @@ from tennis_coach.kinematics import mirror
 from conftest import STANDING_BODY as STILL
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import COCO17_JOINTS, JOINT_INDEX
-from tennis_coach.segment import PHASES, find_strokes, overhead_contact, strokes_in
+from tennis_coach.segment import (PHASES, SegmentConfig, find_strokes, moved_contact,
+                                  search_spans, strokes_in)
 
 FPS = 30.0
 CONTACTS_S = (1.5, 4.0, 6.5)
@@ -178,15 +179,28 @@ def test_a_small_bump_next_to_a_stroke_is_not_a_stroke():
     assert len(strokes) == 1 and abs(strokes[0].contact - 2.0 * FPS) <= 2
 
 
-def test_a_serves_contact_is_the_top_of_the_swing_not_the_speed_peak():
+def test_search_spans_reach_halfway_to_the_neighbours_and_stay_off_the_ends():
+    prepared = prepare(rally(contacts_s=(1.0, 3.0, 4.5), duration_s=6.0), "right")
+    strokes = strokes_in(prepared)
+    assert len(strokes) == 3
+    spans = search_spans(strokes, prepared.n_frames, FPS)
+    contacts = [s.contact for s in strokes]
+    margin = int(SegmentConfig().edge_margin_s * FPS)
+    assert spans[0][0] == max(margin, contacts[0] - int(1.5 * FPS))
+    assert spans[0][1] == (contacts[0] + contacts[1]) // 2
+    assert spans[1] == ((contacts[0] + contacts[1]) // 2 + 1, (contacts[1] + contacts[2]) // 2)
+    assert spans[2][1] == min(prepared.n_frames - 1 - margin, contacts[2] + int(1.5 * FPS))
+    assert all(first <= contact <= last for (first, last), contact in zip(spans, contacts))
+
+
+def test_a_moved_contact_rebuilds_the_phases_around_it():
     prepared = prepare(rally(), "right")
     stroke = strokes_in(prepared)[0]
-    top = overhead_contact(prepared, stroke)
-    height = body_frame(prepared)[:, JOINT_INDEX["right_wrist"], 1]
-    assert top.contact == stroke.start + int(np.argmax(height[stroke.start:stroke.end]))
-    assert top.contact < stroke.contact - 5  # the wrist is highest before the fastest swing
-    assert top.peak_speed == stroke.peak_speed
-    assert [p.name for p in top.phases] == list(PHASES)
-    hidden = prepared.points.copy()
-    hidden[:, JOINT_INDEX["right_wrist"], 2] = 0.0
-    assert overhead_contact(prepared.replace(points=hidden), stroke) == stroke
+    span = search_spans([stroke], prepared.n_frames, FPS)[0]
+    moved = moved_contact(prepared, stroke, stroke.contact - 6, span)
+    assert moved.contact == stroke.contact - 6
+    assert moved.peak_speed == stroke.peak_speed
+    assert [p.name for p in moved.phases] == list(PHASES)
+    contact_phase = next(p for p in moved.phases if p.name == "contact")
+    assert (contact_phase.start, contact_phase.end) == (moved.contact, moved.contact + 1)
+    assert moved.start <= moved.contact < moved.end

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import time
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -30,14 +29,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 from tqdm import tqdm
 
-from tennis_coach.errors import InputError
+from tennis_coach.classify.labels import LabelledFiles, read_labelled_files
 from tennis_coach.features import FeatureConfig, mirror_pair, stroke_window
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence
@@ -115,14 +113,9 @@ class HandModel:
         return "left" if self.margins(skeleton, contacts).sum() < 0 else "right"
 
     def save(self, path: str | Path) -> Path:
-        """Write as a skops archive (no pickle), recording the library versions."""
-        import skops.io as sio
+        from tennis_coach.classify.training import write_skops
 
-        from tennis_coach.classify.training import VERSIONED, library_versions
-
-        model = self if self.versions else replace(self, versions=library_versions(VERSIONED))
-        write_atomic(path, sio.dumps(model, compression=zipfile.ZIP_DEFLATED))
-        return Path(path)
+        return write_skops(self, path)
 
 
 def default_hand_model_path() -> Path:
@@ -140,47 +133,14 @@ def load_hand_model(path: str | Path | None = None) -> HandModel:
 
 
 # ----- training -------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class HandLabels:
-    """Files with their hitting hand and group (strokes of one group never straddle folds)."""
-
-    paths: list[Path]
-    hands: np.ndarray
-    groups: np.ndarray
-    source: Path
-
-
-def read_hand_labels(csv_path: str | Path, root: str | Path | None = None) -> HandLabels:
+def read_hand_labels(csv_path: str | Path, root: str | Path | None = None) -> LabelledFiles:
     """A CSV with columns `file` and `hitting_hand` (optional `group`); files are relative to
     `root` (default: the CSV's folder). InputError naming the line of the first problem."""
-    csv_path = Path(csv_path)
-    if not csv_path.is_file():
-        raise InputError(csv_path, "hand label file not found")
-    try:
-        table = pd.read_csv(csv_path, dtype=str, keep_default_na=False)
-    except (ValueError, UnicodeDecodeError) as error:
-        raise InputError(csv_path, f"not a readable CSV ({error})") from None
-    missing = [c for c in ("file", "hitting_hand") if c not in table.columns]
-    if missing:
-        raise InputError(csv_path, f"missing column(s) {', '.join(missing)} (need file, "
-                                   f"hitting_hand; optional group)")
-    if table.empty:
-        raise InputError(csv_path, "no rows")
-    base = Path(root) if root is not None else csv_path.parent
-    paths = []
-    for line, row in enumerate(table.to_dict("records"), start=2):
-        if row["hitting_hand"] not in HANDS:
-            raise InputError(csv_path, f"line {line}: hitting_hand must be right or left, got "
-                                       f"{row['hitting_hand']!r}")
-        path = base / row["file"]
-        if not path.is_file():
-            raise InputError(csv_path, f"line {line}: {path} not found")
-        paths.append(path)
-    groups = table["group"] if "group" in table.columns else table["file"]
-    return HandLabels(paths, table["hitting_hand"].to_numpy(), groups.to_numpy(), csv_path)
+    return read_labelled_files(csv_path, "hitting_hand", lambda v: v if v in HANDS else None,
+                               "right or left", root)
 
 
-def label_pairs(labels: HandLabels, cache_dir: Path, config: FeatureConfig = FeatureConfig(),
+def label_pairs(labels: LabelledFiles, cache_dir: Path, config: FeatureConfig = FeatureConfig(),
                 progress: bool = True) -> np.ndarray:
     """(n, 2, F) mirror pairs of each file's main stroke, at the contact `analyze` finds
     before it knows the hand (the wrist-speed side), as `HandModel.margins` sees them."""
@@ -218,19 +178,19 @@ def train_hand_model(labels_csv: str | Path, model_path: str | Path,
     config = FeatureConfig()
     X = label_pairs(labels, Path(cache_dir), config, progress)
     started = time.perf_counter()
-    predicted = grouped_hand_cv(X, labels.hands, labels.groups)
-    right = predicted == labels.hands
+    predicted = grouped_hand_cv(X, labels.values, labels.groups)
+    right = predicted == labels.values
     per_group = {str(g): {"files": int((labels.groups == g).sum()),
                           "correct": round(float(right[labels.groups == g].mean()), 3)}
                  for g in np.unique(labels.groups)}
-    model = HandModel(HandednessClassifier().fit(X, labels.hands), config)
+    model = HandModel(HandednessClassifier().fit(X, labels.values), config)
     card = {
         "model": "HandednessClassifier: StandardScaler + RBF SVC (C 3, gamma scale) scoring "
                  "each view of a stroke's mirror pair; right-handed when the stroke's own view "
                  "scores higher than its mirror image",
         "labels": str(labels.source), "command": command,
         "files": len(labels.paths),
-        "hands": {h: int((labels.hands == h).sum()) for h in HANDS},
+        "hands": {h: int((labels.values == h).sum()) for h in HANDS},
         "leave_one_group_out": {"correct": round(float(right.mean()), 3), "groups": per_group},
         "fit_seconds": round(time.perf_counter() - started, 1),
         "libraries": library_versions(),

@@ -61,6 +61,7 @@ TRUSTED_TYPES = (
     "sklearn.calibration._SigmoidCalibration",
     "tennis_coach.classify.handedness.HandModel",
     "tennis_coach.classify.handedness.HandednessClassifier",
+    "tennis_coach.classify.contact.ContactModel",
 )
 VERSIONED = ("tennis-coach", "numpy", "scipy", "scikit-learn", "skops")
 RETRAIN = "retrain with `tennis-coach train DATA -o MODEL.skops`"
@@ -343,12 +344,17 @@ class StrokeModel:
         return self.estimator.predict_proba(np.asarray(pair)[None])[0]
 
     def save(self, path: Path) -> Path:
-        """Write as a skops archive (no pickle), recording the library versions if not yet."""
-        import skops.io as sio
+        return write_skops(self, path)
 
-        model = self if self.versions else replace(self, versions=library_versions(VERSIONED))
-        write_atomic(path, sio.dumps(model, compression=zipfile.ZIP_DEFLATED))
-        return path
+
+def write_skops(model: Any, path: str | Path) -> Path:
+    """Write a model dataclass with a `versions` field as a skops archive (no pickle),
+    recording the library versions that made it if not yet."""
+    import skops.io as sio
+
+    model = model if model.versions else replace(model, versions=library_versions(VERSIONED))
+    write_atomic(path, sio.dumps(model, compression=zipfile.ZIP_DEFLATED))
+    return Path(path)
 
 
 def default_model_path() -> Path:

@@ -1,8 +1,9 @@
 """`tennis-coach reference build`: an expert reference library from a folder of class subfolders.
 
 Every clip (video or keypoint file; videos go through the pose cache of `train`) is cleaned,
-made right-handed (handedness detected), and its stroke found (`segment.main_stroke`). Its
-`StrokeWindow` joins its class.
+made right-handed (hitting side read by the shipped hand model), its stroke found
+(`segment.main_stroke`) and its contact placed by the shipped contact model, as `analyze` does.
+Its `StrokeWindow` joins its class.
 """
 
 from __future__ import annotations
@@ -18,23 +19,28 @@ from tennis_coach.correction.reference import (MIN_EXPERTS, ReferenceLibrary, St
                                                build_library)
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
-from tennis_coach.kinematics import KinematicsConfig, clean, to_right_handed
+from tennis_coach.kinematics import KinematicsConfig, clean
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import OVERHEAD_CLASSES, SegmentConfig, main_stroke, overhead_contact
+from tennis_coach.segment import SegmentConfig, main_stroke
 
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
 
 
 def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str = "auto",
                   kinematics: KinematicsConfig = KinematicsConfig(),
-                  segment: SegmentConfig = SegmentConfig(), label: str = "") -> StrokeWindow:
-    """The window of the main stroke of a one-stroke clip of class `label` (raw skeleton,
-    real-time fps), around the contact `analyze` gives that class."""
+                  segment: SegmentConfig = SegmentConfig(), hand_model: Any = None,
+                  contact_model: Any = None) -> StrokeWindow:
+    """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps) on the
+    hitting side and around the contact `analyze` finds (`hand_model`, `contact_model`: as in
+    `analyze`; None: the shipped ones, False: none)."""
+    from tennis_coach.analysis import helper_models, side_and_strokes
+
+    hands, contacts = helper_models(hand_model if handedness == "auto" else False, contact_model)
     cleaned, _ = clean(skeleton, kinematics)
-    prepared, side = to_right_handed(cleaned, handedness)
+    side, prepared, _ = side_and_strokes(skeleton, cleaned, handedness, hands, segment)
     stroke, _ = main_stroke(prepared, segment)
-    if label in OVERHEAD_CLASSES:
-        stroke = overhead_contact(prepared, stroke, segment)
+    if contacts is not None:
+        stroke = contacts.refine(prepared, [stroke], segment)[0]
     angles = StrokeAngles.from_skeleton(prepared, side)
     return StrokeWindow.around(angles, stroke, prepared.fps, source)
 
@@ -42,15 +48,17 @@ def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str 
 def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", command: str = "",
                       progress: bool = True) -> ReferenceLibrary:
     """Build a library from class subfolders of expert clips; bad clips are skipped and listed."""
+    from tennis_coach.analysis import helper_models
     from tennis_coach.classify.training import discover, library_versions, load_skeletons
 
     dataset = discover(data)
     kept, skeletons, skipped = load_skeletons(dataset, Path(cache_dir), progress)
+    hands, contacts = helper_models()  # the shipped ones, loaded once
     windows: dict[str, list[StrokeWindow]] = {}
     for path, label, skeleton in tqdm(list(zip(kept.paths, kept.labels, skeletons)),
                                       desc="references", disable=not progress):
-        windows.setdefault(label, []).append(expert_window(skeleton, _relative(path, data),
-                                                           label=label))
+        windows.setdefault(label, []).append(expert_window(
+            skeleton, _relative(path, data), hand_model=hands, contact_model=contacts))
     too_few = sorted(label for label, items in windows.items() if len(items) < MIN_EXPERTS)
     if len(too_few) == len(windows):
         raise InputError(data, f"every class has fewer than {MIN_EXPERTS} usable clips")

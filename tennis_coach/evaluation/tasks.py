@@ -34,6 +34,7 @@ class BatchOptions:
 
     def fingerprint(self) -> dict[str, Any]:
         """What of these options the results depend on (files by content)."""
+        from tennis_coach.classify.contact import default_contact_model_path
         from tennis_coach.classify.handedness import default_hand_model_path
         from tennis_coach.classify.training import DEFAULT_MODEL
         from tennis_coach.correction.reference import default_library_path
@@ -41,6 +42,7 @@ class BatchOptions:
         return {"version": __version__, "code": code_digest(),
                 "model": file_digest(self.model or DEFAULT_MODEL),
                 "hand_model": file_digest(default_hand_model_path()),
+                "contact_model": file_digest(default_contact_model_path()),
                 "reference": file_digest(self.reference or default_library_path()),
                 "config": None if self.config is None else file_digest(self.config),
                 "mode": self.mode, "body_mass_kg": self.body_mass_kg}

@@ -2,7 +2,8 @@
 
 Each worker process loads the pose model once and reuses it for every clip, restarting its
 graph between clips so that each clip is seen as by a freshly loaded model (the results equal
-`tennis-coach analyze`'s); the stroke and hand models are loaded once per process too.
+`tennis-coach analyze`'s); the stroke, hand and contact models are loaded once per process
+too.
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ def _analyze(task: ClipTask) -> Any:
         body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg)
     return analyze(task.clip, stroke_model(options.model), pose_options.handedness,
                    pose_options=pose_options, reference=options.reference,
-                   correction=correction, stroke_class=task.stroke, hand_model=hand_model())
+                   correction=correction, stroke_class=task.stroke, hand_model=helpers()[0],
+                   contact_model=helpers()[1])
 
 
 @lru_cache(maxsize=4)
@@ -77,11 +79,11 @@ def stroke_model(path: Path | None) -> Any:
 
 
 @lru_cache(maxsize=1)
-def hand_model() -> Any:
-    """The shipped hand model, loaded once per process."""
-    from tennis_coach.classify.handedness import load_hand_model
+def helpers() -> tuple[Any, Any]:
+    """The shipped hand and contact models, loaded once per process."""
+    from tennis_coach.analysis import helper_models
 
-    return load_hand_model()
+    return helper_models()
 
 
 @contextlib.contextmanager
