@@ -66,13 +66,13 @@ def prepare(skeleton: SkeletonSequence):
     return prepared, side, contacts.refine(prepared, [stroke])[0], found
 
 
-def window(skeleton: SkeletonSequence, source: str):
+def reference_window(skeleton: SkeletonSequence, source: str):
     """The expert window `tennis-coach reference build` takes from a clip."""
     return expert_window(skeleton, source, hand_model=HELPERS[0], contact_model=HELPERS[1])
 
 
 def held_out_libraries(labels, groups, skeletons, paths):
-    windows = [window(s, p) for s, p in zip(skeletons, paths)]
+    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
     libraries = {}
     for block in sorted(set(groups)):
         train: dict[str, list] = {}
@@ -249,7 +249,7 @@ def run_speed() -> dict:
                 subprocess.run([exe, *args], check=True, capture_output=True)
                 times[name].append(time.perf_counter() - start)
     labels, groups, skeletons, paths = strokes7()
-    library = build_library({l: [window(s, p) for ll, s, p in zip(labels, skeletons, paths)
+    library = build_library({l: [reference_window(s, p) for ll, s, p in zip(labels, skeletons, paths)
                                  if ll == l] for l in set(labels)})
     prepared, side, stroke, _ = prepare(skeletons[0])
     correct_stroke(prepared, stroke, labels[0], side, library)  # warm-up
