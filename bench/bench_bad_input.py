@@ -120,6 +120,10 @@ def make_inputs(folder: Path) -> dict[str, Path]:
     inputs["pickle_model"] = _write_bytes(folder / "club.skops",
                                           pickle.dumps(_RunsCode(folder / "pwned.txt")))
     inputs["text_model"] = _write_bytes(folder / "model.skops", b"not a model")
+    inputs["labels_missing_file"] = _write_bytes(folder / "hands.csv",
+                                                 b"file,hitting_hand\nnowhere.json,right\n")
+    inputs["labels_bad_frame"] = _write_bytes(folder / "contacts.csv",
+                                              b"file,contact_frame\nhands.csv,twelve\n")
     for name, text in TOML.items():
         inputs[f"toml_{name}"] = _write_bytes(folder / f"{name}.toml", text.encode())
     inputs["taken"] = _write_bytes(folder / "taken", b"a file where a folder should be")
@@ -282,6 +286,17 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
                                            str(inputs["pickle_model"])], REFUSED),
         Case("text file as model", ["analyze", kp, "-o", "{out}", "--model",
                                     str(inputs["text_model"])], REFUSED),
+        Case("hand model that would run code", ["analyze", kp, "-o", "{out}", "--hand-model",
+                                                str(inputs["pickle_model"])], REFUSED),
+        Case("contact model that would run code", ["analyze", kp, "-o", "{out}",
+                                                   "--contact-model",
+                                                   str(inputs["pickle_model"])], REFUSED),
+        Case("hand labels naming a missing file", ["handedness", "train",
+                                                   str(inputs["labels_missing_file"]), "-o",
+                                                   "{out}/hands.skops"], REFUSED),
+        Case("contact labels with a word for a frame", ["contact", "train",
+                                                        str(inputs["labels_bad_frame"]), "-o",
+                                                        "{out}/contact.skops"], REFUSED),
         Case("--version", ["--version"], OK, lambda r: r.stdout.startswith("tennis-coach ")),
         pose("--quiet", "--quiet", expect=OK, check=lambda r: r.stdout == "" == r.stderr),
     ]

@@ -326,7 +326,8 @@ def cmd_hands() -> dict:
         for k, hand in zip(test, alone):
             path = labels.paths[k]
             source = pose_cache_path(path, CACHE) if path.suffix == ".mp4" else path
-            result = tennis_coach.analyze(source, stroke_model, correction=None, hand_model=fold)
+            result = tennis_coach.analyze(source, stroke_model, correction=None, hand_model=fold,
+                                          contact_model=False)  # the side does not need it
             rule = detect_handedness(clean(cached_skeleton(path, CACHE).uniform())[0])
             rows.append({"file": str(path.relative_to(data)), "source": _source(group),
                          "label": labels.values[k], "analyze": result.handedness,
