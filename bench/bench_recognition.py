@@ -221,7 +221,8 @@ def cmd_labels() -> dict:
         print(f"  {name}: contact within {CONTACT_TOLERANCE_FRAMES} frames of the by-eye label in "
               f"{within.mean():.1%} of {len(table)} clips ({within[table.sure].mean():.1%} of the "
               f"'sure' labels; median offset {off.median():.0f} frames); hitting hand right in "
-              f"{hand_ok.mean():.1%}")
+              f"{hand_ok.mean():.1%} (the shipped hand model, trained on these labels: `hands` "
+              f"gives the held-out figures)")
         for miss in out[name]["misses"]:
             print(f"    {miss['clip']}: contact {miss['found_frame']} vs {miss['label_frame']}, "
                   f"hand {miss['found_hand']} vs {miss['label_hand']}")
