@@ -231,7 +231,7 @@ def cmd_labels() -> dict:
     sides = [tennis_coach.analyze(p, correction=None).handedness for p in shots]
     out["nadal_left"] = round(float(np.mean([s == "left" for s in sides])), 3)
     print(f"  nadal (left-handed), keypoints_movenet: read as left-handed in "
-          f"{out['nadal_left']:.1%} of {len(shots)} shots")
+          f"{out['nadal_left']:.1%} of {len(shots)} shots (the shipped hand model, trained on them)")
     return out
 
 
