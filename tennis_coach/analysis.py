@@ -89,6 +89,8 @@ class AnalysisResult:
     strokes: list[StrokeResult] = field(default_factory=list)
     reference: str = ""
     mode: str = ""
+    hand_model: str = ""  # the model that read the hitting side ("" when it was given)
+    contact_model: str = ""  # the model that placed the contacts ("" for the speed peaks)
     # the cleaned skeleton in the clip's own orientation (not mirrored), for drawing; not saved
     skeleton: SkeletonSequence | None = field(default=None, repr=False, compare=False)
 
@@ -175,7 +177,13 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             for result, stroke in zip(results, strokes)]
     return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
-                          reference_name, correction.mode if correction else "", cleaned)
+                          reference_name, correction.mode if correction else "",
+                          _model_name(hands), _model_name(contacts), cleaned)
+
+
+def _model_name(model: Any) -> str:
+    """The name a hand or contact model's card gives it ("" for none)."""
+    return "" if model is None else str(model.info.get("name", type(model).__name__))
 
 
 def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness: str,

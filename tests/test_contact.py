@@ -106,6 +106,7 @@ def test_train_command_writes_a_model_analyze_uses(tmp_path):
     assert done.returncode == 0, done.stderr
     result = json.loads((tmp_path / "out" / "student.analysis.json").read_text())
     assert abs(result["strokes"][0]["contact_frame"] - (fast + LATE_FRAMES)) <= 1
+    assert result["contact_model"] == "contact" and result["hand_model"] == ""  # side given
 
 
 def test_label_file_problems_name_the_line(tmp_path):

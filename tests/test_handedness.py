@@ -132,6 +132,7 @@ def test_train_command_writes_a_model_analyze_uses(tmp_path):
     assert done.returncode == 0, done.stderr
     result = json.loads((tmp_path / "out" / "left_player.analysis.json").read_text())
     assert result["handedness"] == "left"
+    assert result["hand_model"] == "hands"  # the model's name: its file's stem
 
 
 def test_label_file_problems_name_the_line(tmp_path):
