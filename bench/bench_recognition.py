@@ -289,12 +289,11 @@ def _source(group: str) -> str:
 
 
 def _hand_training_set():
-    """The hand labels (written to `HAND_LABELS`) and their mirror-pair features."""
+    """The hand labels of `HAND_LABELS` (written by `label-files`) and their mirror-pair
+    features."""
     from tennis_coach.classify.handedness import label_pairs, read_hand_labels
 
-    data = require_shared_data()
-    hand_label_table(data).to_csv(HAND_LABELS, index=False)
-    labels = read_hand_labels(HAND_LABELS, data)
+    labels = read_hand_labels(HAND_LABELS, require_shared_data())
     return labels, label_pairs(labels, CACHE, OPTIONS.feature_config, progress=False)
 
 

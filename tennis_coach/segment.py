@@ -17,7 +17,7 @@ right-handed sequence:
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
 - `analyze` then moves each contact to the frame the learned contact model finds most likely
-  within the stroke's search span (`search_spans`, `moved_contact`, `classify.contact`): the
+  within the stroke's search span (`search_spans`, `moved_contacts`, `classify.contact`): the
   speed peak lands up to 0.5 s from the ball in half the clips, and a serve's on the racket drop
   or the swing down;
 - phases: *ready* (`ready_s` before the motion starts), *backswing* (from the motion start to
@@ -111,12 +111,15 @@ def strokes_in(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig
     index, wrist = _wrist_path(prepared, config)
     speed = _smoothed_speed(prepared, index, wrist, config)
     contacts = [int(c) for c in contact_frames(speed, prepared.fps, config)]
-    strokes = []
-    for k, contact in enumerate(contacts):
-        lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
-        upper = (contact + contacts[k + 1]) // 2 if k + 1 < len(contacts) else len(speed) - 1
-        strokes.append(_stroke(speed, wrist, contact, lower, upper, prepared.fps, config))
-    return strokes
+    return [_stroke(speed, wrist, contact, lower, upper, prepared.fps, config)
+            for contact, (lower, upper) in zip(contacts, _halfway_bounds(contacts, len(speed)))]
+
+
+def _halfway_bounds(contacts: list[int], n_frames: int) -> list[tuple[int, int]]:
+    """Per contact, the frames [lower, upper] halfway to the neighbouring contacts."""
+    return [((contacts[k - 1] + c) // 2 + 1 if k else 0,
+             (c + contacts[k + 1]) // 2 if k + 1 < len(contacts) else n_frames - 1)
+            for k, c in enumerate(contacts)]
 
 
 def stroke_at(prepared: SkeletonSequence, contact: int,
@@ -135,12 +138,8 @@ def search_spans(strokes: list[Stroke], n_frames: int, fps: float,
     reach = int(round(config.max_half_span_s * fps))
     first, last = clip_span(n_frames, fps, config)
     contacts = [s.contact for s in strokes]
-    spans = []
-    for k, contact in enumerate(contacts):
-        lower = (contacts[k - 1] + contact) // 2 + 1 if k else 0
-        upper = (contact + contacts[k + 1]) // 2 if k + 1 < len(contacts) else n_frames - 1
-        spans.append((max(lower, contact - reach, first), min(upper, contact + reach, last)))
-    return spans
+    return [(max(lower, contact - reach, first), min(upper, contact + reach, last))
+            for contact, (lower, upper) in zip(contacts, _halfway_bounds(contacts, n_frames))]
 
 
 def clip_span(n_frames: int, fps: float, config: SegmentConfig = SegmentConfig()
@@ -151,15 +150,17 @@ def clip_span(n_frames: int, fps: float, config: SegmentConfig = SegmentConfig()
     return (margin, n_frames - 1 - margin) if n_frames > 2 * margin else (0, n_frames - 1)
 
 
-def moved_contact(prepared: SkeletonSequence, stroke: Stroke, contact: int,
-                  span: tuple[int, int], config: SegmentConfig = SegmentConfig()) -> Stroke:
-    """The stroke around another contact frame within `span` (motion start and end, phases
+def moved_contacts(prepared: SkeletonSequence, strokes: list[Stroke], contacts: list[int],
+                   spans: list[tuple[int, int]], config: SegmentConfig = SegmentConfig()
+                   ) -> list[Stroke]:
+    """Each stroke around another contact frame within its span (motion start and end, phases
     found again around it), keeping its peak speed."""
     index, wrist = _wrist_path(prepared, config)
     speed = _smoothed_speed(prepared, index, wrist, config)
-    lower, upper = min(span[0], stroke.start), max(span[1], stroke.end - 1)
-    moved = _stroke(speed, wrist, contact, lower, upper, prepared.fps, config)
-    return replace(moved, peak_speed=stroke.peak_speed)
+    return [replace(_stroke(speed, wrist, contact, min(first, stroke.start),
+                            max(last, stroke.end - 1), prepared.fps, config),
+                    peak_speed=stroke.peak_speed)
+            for stroke, contact, (first, last) in zip(strokes, contacts, spans)]
 
 
 def tracked_wrist(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()) -> str:

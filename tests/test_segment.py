@@ -10,7 +10,7 @@ from tennis_coach.kinematics import mirror
 from conftest import STANDING_BODY as STILL
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import COCO17_JOINTS, JOINT_INDEX
-from tennis_coach.segment import (PHASES, SegmentConfig, find_strokes, moved_contact,
+from tennis_coach.segment import (PHASES, SegmentConfig, find_strokes, moved_contacts,
                                   search_spans, strokes_in)
 
 FPS = 30.0
@@ -197,7 +197,7 @@ def test_a_moved_contact_rebuilds_the_phases_around_it():
     prepared = prepare(rally(), "right")
     stroke = strokes_in(prepared)[0]
     span = search_spans([stroke], prepared.n_frames, FPS)[0]
-    moved = moved_contact(prepared, stroke, stroke.contact - 6, span)
+    moved = moved_contacts(prepared, [stroke], [stroke.contact - 6], [span])[0]
     assert moved.contact == stroke.contact - 6
     assert moved.peak_speed == stroke.peak_speed
     assert [p.name for p in moved.phases] == list(PHASES)

@@ -9,7 +9,7 @@ per-frame features of the right-handed skeleton (`frame_features`): the 43 featu
 `features.frame_channels` (body-frame positions, joint angles, wrist speeds and distance, body
 turn), their rates of change, and the hitting wrist's speed relative to its highest in the
 span, at the frame and `CONTEXT_S` before and after it. The stroke then moves to the best frame
-(`segment.moved_contact`: motion start, end and phases found again around it).
+(`segment.moved_contacts`: motion start, end and phases found again around it).
 
 `train_contact_model` fits it from a CSV of clips or keypoint files with their contact frame
 (`tennis-coach contact train`), with leave-one-group-out figures on its card; the shipped
@@ -34,7 +34,7 @@ from tennis_coach.classify.labels import LabelledFiles, read_labelled_files
 from tennis_coach.features import frame_channels
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import (SegmentConfig, Stroke, clip_span, moved_contact,
+from tennis_coach.segment import (SegmentConfig, Stroke, clip_span, moved_contacts,
                                   search_spans, smoothed_speed)
 
 CONTACT_MODEL_FORMAT = "tennis_coach.contact_model/1"
@@ -48,18 +48,26 @@ TOLERANCE_FRAMES = 3  # the card's figure: share of contacts found this close to
 def frame_features(prepared: SkeletonSequence, span: tuple[int, int]) -> np.ndarray:
     """(last - first + 1, F) features of the frames of `span` = (first, last) of a cleaned,
     right-handed sequence (see the module docstring)."""
+    return span_features(prepared, [span])[0]
+
+
+def span_features(prepared: SkeletonSequence, spans: list[tuple[int, int]]
+                  ) -> list[np.ndarray]:
+    """`frame_features` of several spans of one sequence, its channels computed once."""
     channels = np.nan_to_num(frame_channels(prepared).to_numpy(dtype=float))
     n = len(channels)
     rates = (np.gradient(channels, axis=0) * prepared.fps if n > 1 else np.zeros_like(channels))
     speed = smoothed_speed(prepared, SegmentConfig())
-    first, last = span
-    relative = (speed / max(float(speed[first:last + 1].max()), 1e-6))[:, None]
     shift = max(1, int(round(CONTEXT_S * prepared.fps)))
-    columns = [channels, rates, relative]
-    for step in (-shift, shift):
-        at = np.clip(np.arange(n) + step, 0, n - 1)
-        columns += [channels[at], relative[at]]
-    return np.concatenate(columns, axis=1)[first:last + 1]
+    shifted = [np.clip(np.arange(n) + step, 0, n - 1) for step in (-shift, shift)]
+    features = []
+    for first, last in spans:
+        relative = (speed / max(float(speed[first:last + 1].max()), 1e-6))[:, None]
+        columns = [channels, rates, relative]
+        for at in shifted:
+            columns += [channels[at], relative[at]]
+        features.append(np.concatenate(columns, axis=1)[first:last + 1])
+    return features
 
 
 @dataclass
@@ -71,17 +79,21 @@ class ContactModel:
     format: str = CONTACT_MODEL_FORMAT
     versions: dict[str, str] = field(default_factory=dict)
 
-    def contact(self, prepared: SkeletonSequence, span: tuple[int, int]) -> int:
-        """Frame position of the most likely contact within `span` (first, last)."""
-        scores = self.estimator.predict_proba(frame_features(prepared, span))[:, 1]
-        return span[0] + int(np.argmax(scores))
-
     def refine(self, prepared: SkeletonSequence, strokes: list[Stroke],
                config: SegmentConfig = SegmentConfig()) -> list[Stroke]:
-        """The strokes with their contacts moved to the most likely frame of their spans."""
+        """The strokes with their contacts moved to the most likely frame of their spans (a
+        stroke whose span is empty stays as it is)."""
         spans = search_spans(strokes, prepared.n_frames, prepared.fps, config)
-        return [moved_contact(prepared, stroke, self.contact(prepared, span), span, config)
-                if span[0] <= span[1] else stroke for stroke, span in zip(strokes, spans)]
+        kept = [k for k, (first, last) in enumerate(spans) if first <= last]
+        features = span_features(prepared, [spans[k] for k in kept])
+        contacts = [spans[k][0] + int(np.argmax(self.estimator.predict_proba(f)[:, 1]))
+                    for k, f in zip(kept, features)]
+        moved = moved_contacts(prepared, [strokes[k] for k in kept], contacts,
+                               [spans[k] for k in kept], config)
+        out = list(strokes)
+        for k, stroke in zip(kept, moved):
+            out[k] = stroke
+        return out
 
     def save(self, path: str | Path) -> Path:
         from tennis_coach.classify.training import write_skops

@@ -154,16 +154,12 @@ def label_pairs(labels: LabelledFiles, cache_dir: Path, config: FeatureConfig = 
     return np.stack(pairs)
 
 
-def grouped_hand_cv(X: np.ndarray, hands: np.ndarray, groups: np.ndarray,
-                    estimator: HandednessClassifier | None = None) -> np.ndarray:
+def grouped_hand_cv(X: np.ndarray, hands: np.ndarray, groups: np.ndarray) -> np.ndarray:
     """Leave-one-group-out predicted hands."""
-    from sklearn.base import clone
-
     predicted = np.empty(len(hands), dtype=object)
     for group in np.unique(groups):
         test = groups == group
-        model = clone(estimator or HandednessClassifier()).fit(X[~test], hands[~test])
-        predicted[test] = model.predict(X[test])
+        predicted[test] = HandednessClassifier().fit(X[~test], hands[~test]).predict(X[test])
     return predicted
 
 
