@@ -6,6 +6,7 @@
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
     python bench/bench_recognition.py hands     # hand model: leave-one-group-out, through analyze
     python bench/bench_recognition.py label-files  # the hand and contact models' training CSVs
+    python bench/bench_recognition.py slow-motion  # ball-fall factor on every clip; counts with auto
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -20,6 +21,7 @@ say so when quoting the counts. Results in bench/results/recognition_<what>.json
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 from pathlib import Path
@@ -149,6 +151,50 @@ def cmd_segment() -> dict:
         out["serves"][clip.name] = len(found)
     right = sum(n == 1 for n in out["serves"].values())
     print(f"  serves: one stroke in {right} of {len(out['serves'])} clips: {out['serves']}")
+    return out
+
+
+def cmd_slow_motion() -> dict:
+    """The factor `analyze` measures from the ball's fall (its ball pass on the video, with the
+    cached skeleton for the body check) on every clip of strokes7, serves and rallies (all but
+    the rallies and serves/video002 play in real time); then `tennis-coach analyze
+    --slow-motion auto --no-correction` on the serves and rallies, counting the strokes."""
+    import subprocess
+    import tempfile
+    import time
+
+    from tennis_coach.analysis import _find_balls
+    from tennis_coach.pipeline import PoseOptions
+    from tennis_coach.slow_motion import factor_from_balls
+
+    data = require_shared_data()
+    clips = (sorted((data / "rallies").glob("*.mp4")) + sorted((data / "serves").glob("*.mp4"))
+             + sorted((data / "strokes7").glob("*/*.mp4")))
+    out: dict = {"clips": {}, "counts": {}}
+    for clip in clips:
+        skeleton = cached_skeleton(clip, CACHE)
+        started = time.perf_counter()
+        estimate = factor_from_balls(_find_balls(clip, PoseOptions()), skeleton)
+        out["clips"][clip.name] = {**estimate.to_dict(),
+                                   "seconds": round(time.perf_counter() - started, 2)}
+    slowed = {name: r["factor"] for name, r in out["clips"].items() if r["factor"] > 1}
+    measured = sum(r["measured"] for r in out["clips"].values())
+    out["slowed"] = slowed
+    print(f"  {len(clips)} clips, a flight measured in {measured}; read as slowed: {slowed}")
+    for clip in clips[:2] + [c for c in clips if c.parent.name == "serves"]:
+        with tempfile.TemporaryDirectory() as outdir:
+            done = subprocess.run(["tennis-coach", "analyze", str(clip), "-o", outdir, "-q",
+                                   "--slow-motion", "auto", "--no-correction"],
+                                  capture_output=True, text=True)
+            if done.returncode:
+                out["counts"][clip.name] = done.stderr.strip()
+                continue
+            result = json.loads((Path(outdir) / f"{clip.stem}.analysis.json").read_text())
+        out["counts"][clip.name] = {"factor": result["slow_motion"],
+                                    "strokes": [s["label"] for s in result["strokes"]]}
+    print("  analyze --slow-motion auto: " + "; ".join(
+        f"{name} x{r['factor']:g} {len(r['strokes'])} ({', '.join(r['strokes'])})"
+        if isinstance(r, dict) else f"{name}: {r}" for name, r in out["counts"].items()))
     return out
 
 
@@ -349,11 +395,11 @@ def cmd_hands() -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands",
-                                         "label-files"])
+                                         "label-files", "slow-motion"])
     args = parser.parse_args()
     result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
               "labels": cmd_labels, "hands": cmd_hands,
-              "label-files": cmd_label_files}[args.what]()
+              "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}[args.what]()
     save_results(f"recognition_{args.what.replace('-', '_')}", result)
 
 

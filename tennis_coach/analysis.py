@@ -27,7 +27,7 @@ import numpy as np
 from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.config import CorrectionConfig
 from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
-from tennis_coach.errors import InputError
+from tennis_coach.errors import InputError, warn
 from tennis_coach.features import mirror_pair, stroke_window
 from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
@@ -35,6 +35,7 @@ from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, main_stroke, strokes_in
 
 if TYPE_CHECKING:
+    from tennis_coach.ball import BallDetections
     from tennis_coach.classify.contact import ContactModel
     from tennis_coach.classify.handedness import HandModel
     from tennis_coach.classify.training import StrokeModel
@@ -91,6 +92,9 @@ class AnalysisResult:
     mode: str = ""
     hand_model: str = ""  # the model that read the hitting side ("" when it was given)
     contact_model: str = ""  # the model that placed the contacts ("" for the speed peaks)
+    # the factor the ball's fall gives (`SlowMotionEstimate.to_dict`, with "applied": whether it
+    # is the clip's `slow_motion`); None when not measured (a factor was given, or no video)
+    slow_motion_estimate: dict[str, Any] | None = None
     # the cleaned skeleton in the clip's own orientation (not mirrored), for drawing; not saved
     skeleton: SkeletonSequence | None = field(default=None, repr=False, compare=False)
 
@@ -109,7 +113,9 @@ class AnalysisResult:
         """A few terminal lines: one per stroke, then the file."""
         lines = [f"{Path(self.source).name}: {len(self.strokes)} stroke(s), "
                  f"{self.handedness}-handed, {self.n_frames} frames at {self.fps:g} fps"
-                 + (f", slow motion x{self.slow_motion:g}" if self.slow_motion != 1 else "")]
+                 + (f", slow motion x{self.slow_motion:g}" if self.slow_motion != 1 else "")
+                 + (" (from the ball's fall)" if (self.slow_motion_estimate or {}).get("applied")
+                    and self.slow_motion != 1 else "")]
         for s in self.strokes:
             top = sorted(s.probabilities.items(), key=lambda kv: -kv[1])[:3]
             lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
@@ -121,7 +127,8 @@ class AnalysisResult:
 
 
 def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
-            handedness: str = "auto", slow_motion: float | None = None, pose_options: Any = None,
+            handedness: str = "auto", slow_motion: float | str | None = None,
+            pose_options: Any = None,
             segment_config: SegmentConfig = SegmentConfig(), progress: bool = False,
             reference: ReferenceLibrary | str | Path | None = None,
             correction: CorrectionConfig | None = CorrectionConfig(),
@@ -131,7 +138,9 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     """Find, classify and score every stroke of a video or keypoint file.
 
     `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
-    real time the clip plays; `pose_options` is a `pipeline.PoseOptions`; `reference` is a
+    real time the clip plays; "auto" takes the factor the ball's fall gives
+    (`tennis_coach.slow_motion`; a video only). Without a factor, a video's ball is measured too
+    and a warning says when the clip seems to play slowed. `pose_options` is a `pipeline.PoseOptions`; `reference` is a
     library or its file (default: the shipped one); `correction=None` skips the scores;
     `stroke_class` scores every stroke against that class's reference (the coach knows which
     stroke was filmed) instead of the classifier's label. With `handedness` "auto" the hitting
@@ -141,13 +150,20 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
     wrist-speed peak).
     """
-    from tennis_coach.pipeline import PoseOptions
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time
+    from tennis_coach.slow_motion import factor_from_balls
 
     options = pose_options or PoseOptions()
+    auto = slow_motion == "auto"
+    if auto and Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
+        raise InputError(path, "--slow-motion auto needs a video (it measures the ball's fall); "
+                               "give the factor of a keypoint file")
     if slow_motion is not None:
-        options = replace(options, slow_motion=slow_motion)
+        options = replace(options, slow_motion=1.0 if auto else slow_motion)
     if not options.slow_motion > 0:
         raise InputError(None, f"slow_motion must be positive, got {options.slow_motion}")
+    measure_ball = auto or (slow_motion is None and options.slow_motion == 1.0
+                            and Path(path).suffix.lower() not in KEYPOINT_SUFFIXES)
     if handedness not in ("auto", "right", "left"):
         raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
     library, reference_name = _library(reference) if correction else (None, "")
@@ -155,9 +171,18 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
                                f"(it has {', '.join(library.classes)})")
     _check_model_paths(model, hand_model, contact_model)
-    skeleton, (stroke_model, correct_stroke, hands, contacts) = _skeleton_and_models(
+    skeleton, (stroke_model, correct_stroke, hands, contacts), balls = _skeleton_and_models(
         path, options, progress, model, library is not None,
-        (hand_model if handedness == "auto" else False, contact_model))
+        (hand_model if handedness == "auto" else False, contact_model), measure_ball)
+    estimate = None if balls is None else factor_from_balls(balls, skeleton)
+    if estimate is not None and estimate.slowed:
+        if auto:
+            options = replace(options, slow_motion=estimate.factor)
+            skeleton = at_real_time(skeleton, estimate.factor)
+        else:
+            warn(path, f"the ball falls as in a clip played about {estimate.factor:g} times "
+                       f"slower than real time: if it is slow motion, run again with "
+                       f"--slow-motion auto (or --slow-motion {estimate.factor:g})")
     decoded_frames = skeleton.n_frames
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
@@ -178,7 +203,9 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
                           reference_name, correction.mode if correction else "",
-                          _model_name(hands), _model_name(contacts), cleaned)
+                          _model_name(hands), _model_name(contacts),
+                          None if estimate is None else {**estimate.to_dict(), "applied": auto},
+                          cleaned)
 
 
 def _model_name(model: Any) -> str:
@@ -191,14 +218,16 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
                         correction: CorrectionConfig | None = CorrectionConfig(),
                         report: bool = False, video: bool = False,
                         stroke_class: str | None = None, hand_model: Path | None = None,
-                        contact_model: Path | None = None) -> AnalysisResult:
+                        contact_model: Path | None = None,
+                        slow_motion: float | str | None = None) -> AnalysisResult:
     """`tennis-coach analyze`: print the strokes, write `<clip>.analysis.json` (and the report
     page and annotated video when asked)."""
     from tennis_coach.pipeline import KEYPOINT_SUFFIXES
 
     if video and Path(clip).suffix.lower() in KEYPOINT_SUFFIXES:
         raise InputError(clip, "--video needs a video input, not a keypoint file")
-    result = analyze(clip, model, handedness, pose_options=pose_options, progress=progress,
+    result = analyze(clip, model, handedness, slow_motion, pose_options=pose_options,
+                     progress=progress,
                      reference=reference, correction=correction, stroke_class=stroke_class,
                      hand_model=hand_model, contact_model=contact_model)
     stem = output_stem(clip)
@@ -276,14 +305,17 @@ def _span(stroke: Stroke, sequence: SkeletonSequence) -> dict[str, Any]:
 
 
 def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: Any,
-                         correcting: bool, helpers: tuple[Any, Any] = (None, None)
-                         ) -> tuple[SkeletonSequence, tuple[Any, Any, Any, Any]]:
+                         correcting: bool, helpers: tuple[Any, Any] = (None, None),
+                         measure_ball: bool = False
+                         ) -> tuple[SkeletonSequence, tuple[Any, Any, Any, Any],
+                                    BallDetections | None]:
     """The clip's skeleton and the models, side by side: the stroke model (scikit-learn) and
     the tracking model (numba) load while the pose runs. A video's pose runs in a forked
     process when that is safe (`_can_fork`): two threads of one process take turns at the
     interpreter lock, which the imports and the kernel load hold for long stretches; otherwise
     (keypoint files, a program with other threads, a batch worker reusing its pose model) the
-    pose runs in this process and the models load in a thread."""
+    pose runs in this process and the models load in a thread. With `measure_ball` the ball
+    is found in the frames too (`tennis_coach.ball`), after the models."""
     from tennis_coach.pipeline import load_skeleton
 
     if _can_fork(path):
@@ -295,17 +327,28 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
         sender.close()
         try:
             models = _load_models(model, correcting, helpers)
+            balls = _find_balls(path, options) if measure_ball else None
             status, value = receiver.recv()
         finally:
             receiver.close()
             child.join()
         if status == "error":
             raise value
-        return value, models
+        return value, models, balls
     with ThreadPoolExecutor(max_workers=1) as pool:
         loading = pool.submit(_load_models, model, correcting, helpers)
         skeleton, _ = load_skeleton(path, options, progress)
-        return skeleton, loading.result()
+        balls = _find_balls(path, options) if measure_ball else None
+        return skeleton, loading.result(), balls
+
+
+def _find_balls(path: str | Path, options: Any) -> BallDetections:
+    """The ball tracks of the frames the pose reads."""
+    from tennis_coach.ball import find_balls
+    from tennis_coach.video import iter_frames, probe
+
+    frames = iter_frames(path, options.start_frame, options.end_frame, options.max_side_px)
+    return find_balls(frames, probe(path).fps)
 
 
 def _can_fork(path: str | Path) -> bool:

@@ -41,6 +41,16 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
 
 
+def _factor_or_auto(text: str) -> float | str:
+    """--slow-motion's value: "auto" or a number (checked with the other pose options)."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or auto, got {text!r}") from None
+
+
 def _add_common_options(parser: argparse.ArgumentParser) -> None:
     """--debug and --quiet on every subcommand, nested ones too (given after its name)."""
     for action in parser._actions:  # argparse keeps its subparsers only there
@@ -109,8 +119,10 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
     analyze.add_argument("--model", type=Path, default=None,
                          help="stroke model file (default: the shipped strokes7 model)")
-    analyze.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
-                         help="the clip plays FACTOR times slower than real time (e.g. 4)")
+    analyze.add_argument("--slow-motion", type=_factor_or_auto, default=None, metavar="FACTOR",
+                         help="the clip plays FACTOR times slower than real time (e.g. 4), or "
+                              "auto: the factor the ball's fall gives (default: real time, with "
+                              "a warning when the ball falls as in slow motion)")
     analyze_hand = analyze.add_mutually_exclusive_group()
     analyze_hand.add_argument("--left-handed", dest="handedness", action="store_const",
                               const="left", help="the player is left-handed (default: read "
@@ -249,14 +261,17 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
     from tennis_coach.correction.config import load_correction_config
     from tennis_coach.pipeline import PoseOptions
 
+    auto = args.slow_motion == "auto"
     options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
-                                      slow_motion=args.slow_motion, handedness=args.handedness)
+                                      slow_motion=None if auto else args.slow_motion,
+                                      handedness=args.handedness)
     correction = None if args.no_correction else load_correction_config(
         args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
                         progress=not args.quiet, reference=args.reference, correction=correction,
                         report=args.report, video=args.video, stroke_class=args.stroke,
-                        hand_model=args.hand_model, contact_model=args.contact_model)
+                        hand_model=args.hand_model, contact_model=args.contact_model,
+                        slow_motion="auto" if auto else args.slow_motion)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
