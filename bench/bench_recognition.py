@@ -183,7 +183,7 @@ def cmd_slow_motion() -> dict:
     print(f"  {len(clips)} clips, a flight measured in {measured}; read as slowed: {slowed}")
     for clip in clips[:2] + [c for c in clips if c.parent.name == "serves"]:
         with tempfile.TemporaryDirectory() as outdir:
-            done = subprocess.run(["tennis-coach", "analyze", str(clip), "-o", outdir, "-q",
+            done = subprocess.run(["tennis-coach", "analyze", str(clip), "-o", outdir, "--quiet",
                                    "--slow-motion", "auto", "--no-correction"],
                                   capture_output=True, text=True)
             if done.returncode:

@@ -6,8 +6,8 @@ the ball itself (6.7 cm across, measured across its motion), at its own depth, s
 player's size nor the camera's distance enters. Each ball track (`tennis_coach.ball`) is cut into
 pieces that one parabola fits (between bounces and hits); a piece counts as a flight when the
 ball is big enough to measure, travels several diameters, stays clear of the player's body (the
-ball in the tossing hand, or a yellow patch of clothing, is not in free flight) and falls
-measurably. Topspin makes a ball fall faster than g, backspin slower, so one flight can be
+ball in the tossing hand, or a yellow patch of clothing, is not in free flight), flies alone
+(balls carried in a basket come in groups) and falls measurably. Topspin makes a ball fall faster than g, backspin slower, so one flight can be
 out by a factor of about 1.4 on k; the estimate is the median over the flights. A clip without
 a measurable flight (a real-speed ball is a faint streak, or out of view) reads as real time.
 """
@@ -48,6 +48,8 @@ class SlowMotionConfig:
     # perspective bends its path)
     max_diameter_change: float = 0.12
     max_camera_diameters: float = 1.0  # camera motion per frame, in ball diameters
+    neighbour_diameters: float = 5.0  # another candidate this close is a neighbour
+    max_crowded_share: float = 0.1  # of a flight's frames with a neighbour
     slowed_from: float = 1.5  # factors below this read as real time
 
 
@@ -99,12 +101,13 @@ def factor_from_balls(detections: BallDetections, skeleton: SkeletonSequence | N
                       config: SlowMotionConfig = SlowMotionConfig()) -> SlowMotionEstimate:
     """The slow-motion factor from a clip's ball tracks."""
     flights = []
-    for track in detections.tracks:
+    others = _points_by_frame(detections.tracks)
+    for k, track in enumerate(detections.tracks):
         if skeleton is not None:
             track = track.subset(clear_of_body(track, skeleton, config.body_clearance_torso))
         for piece in parabolic_pieces(track, config):
             flight = measure_flight(piece, detections.fps)
-            if _measurable(flight, piece, config):
+            if _measurable(flight, piece, config) and _alone(piece, k, others, config):
                 flights.append(flight)
     if not flights:
         return SlowMotionEstimate(1.0, (), False)
@@ -112,6 +115,28 @@ def factor_from_balls(detections: BallDetections, skeleton: SkeletonSequence | N
     factor = 1.0 / math.sqrt(ratio)
     return SlowMotionEstimate(round(factor, 1) if factor >= config.slowed_from else 1.0,
                               tuple(flights), True)
+
+
+def _points_by_frame(tracks: list[BallTrack]) -> dict[int, list[tuple[int, np.ndarray]]]:
+    """frame number -> (track number, image position) of every tracked candidate."""
+    points: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for k, track in enumerate(tracks):
+        for frame, xy in zip(track.frame_index, track.image_xy_px):
+            points.setdefault(int(frame), []).append((k, xy))
+    return points
+
+
+def _alone(piece: BallTrack, track_number: int, others: dict[int, list[tuple[int, np.ndarray]]],
+           config: SlowMotionConfig) -> bool:
+    """Whether the ball flies alone: a ball in the air has no other ball-coloured moving blob
+    beside it, while yellow patches on a person or balls carried in a hand or basket come in
+    groups (at most `max_crowded_share` of the frames with a neighbour within
+    `neighbour_diameters`)."""
+    reach = config.neighbour_diameters * float(np.median(piece.diameter_px))
+    crowded = [any(k != track_number and np.linalg.norm(xy - point) < reach
+                   for k, xy in others.get(int(frame), []))
+               for frame, point in zip(piece.frame_index, piece.image_xy_px)]
+    return float(np.mean(crowded)) <= config.max_crowded_share
 
 
 def clear_of_body(track: BallTrack, skeleton: SkeletonSequence,

@@ -27,9 +27,10 @@ def _background(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
 
 
 def flight_clip(path, factor: float, *, n_frames: int = 80, repeat_every: int = 0,
-                pan_px_per_frame: float = 0.0, seed: int = 0) -> None:
+                pan_px_per_frame: float = 0.0, companion: bool = False, seed: int = 0) -> None:
     """A ball thrown up and falling back, as a camera `factor` times slowed would show it;
-    optionally every `repeat_every`-th frame shown twice and the camera panning."""
+    optionally every `repeat_every`-th frame shown twice, the camera panning, and a second
+    ball moving with the first (balls carried together)."""
     rng = np.random.default_rng(seed)
     width, height = SIZE
     court = _background(rng, (height, width * 2))
@@ -47,8 +48,9 @@ def flight_clip(path, factor: float, *, n_frames: int = 80, repeat_every: int = 
         for _ in range(copies):
             pan = int(round(pan_px_per_frame * k))
             frame = np.ascontiguousarray(court[:, pan:pan + width])
-            cv2.circle(frame, (int(round(x[k])), int(round(y[k]))), BALL_PX // 2,
-                       (60, 230, 230), -1, cv2.LINE_AA)  # optic yellow (BGR)
+            for dx in ((0, 3 * BALL_PX) if companion else (0,)):
+                cv2.circle(frame, (int(round(x[k])) + dx, int(round(y[k]))), BALL_PX // 2,
+                           (60, 230, 230), -1, cv2.LINE_AA)  # optic yellow (BGR)
             writer.write(frame)
             shown += 1
     writer.release()
@@ -82,6 +84,14 @@ def test_a_panning_camera_does_not_change_the_factor(tmp_path):
     clip = tmp_path / "flight.mp4"
     flight_clip(clip, 4.0, n_frames=80, pan_px_per_frame=3.0)
     assert estimate_slow_motion(clip).factor == pytest.approx(4.0, rel=0.15)
+
+
+def test_balls_that_move_together_are_not_a_flight(tmp_path):
+    """Two balls side by side on the same path (carried in a hand or a basket): not in flight."""
+    clip = tmp_path / "carried.mp4"
+    flight_clip(clip, 4.0, n_frames=80, companion=True)
+    estimate = estimate_slow_motion(clip)
+    assert not estimate.measured and estimate.factor == 1.0
 
 
 def test_no_ball_means_no_measure(tmp_path):
