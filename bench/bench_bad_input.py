@@ -297,6 +297,19 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
         Case("contact labels with a word for a frame", ["contact", "train",
                                                         str(inputs["labels_bad_frame"]), "-o",
                                                         "{out}/contact.skops"], REFUSED),
+        # analyze's own pass over the frames (the ball, for the slow-motion factor)
+        *[Case(f"analyze: {name}", ["analyze", str(inputs[key]), "-o", "{out}",
+                                    "--no-correction"], REFUSED)
+          for name, key in (("truncated video", "truncated"), ("zero frames", "zero_frames"),
+                            ("no person", "no_person"), ("text as .mp4", "text_mp4"))],
+        Case("analyze --slow-motion auto (video)", ["analyze", video, "-o", "{out}",
+                                                    "--no-correction", "--slow-motion", "auto"],
+             OK, lambda r: json.loads((r.outdir / f"{Path(video).stem}.analysis.json")
+                                      .read_text())["slow_motion_estimate"]["applied"]),
+        Case("analyze --slow-motion auto on keypoints",
+             ["analyze", kp, "-o", "{out}", "--slow-motion", "auto"], REFUSED),
+        Case("analyze --slow-motion fast", ["analyze", kp, "-o", "{out}", "--slow-motion",
+                                            "fast"], REFUSED),
         Case("--version", ["--version"], OK, lambda r: r.stdout.startswith("tennis-coach ")),
         pose("--quiet", "--quiet", expect=OK, check=lambda r: r.stdout == "" == r.stderr),
     ]

@@ -13,6 +13,7 @@ import io
 import logging
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from tennis_coach import __version__
 from tennis_coach.errors import LOGGER, InputError
@@ -82,8 +83,15 @@ def _add_dataset_arguments(parser: argparse.ArgumentParser, clips: str, output: 
                         help="where pose results of videos are cached (default .cache)")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """A usage mistake is one error line too (argparse prints the whole usage first)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"tennis-coach: error: {message} (see `{self.prog} --help`)\n")
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="tennis-coach",
         description="Tennis stroke analysis from video: skeleton, joint angles, correction.",
     )

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from tennis_coach.cli import _build_parser, main
 from tennis_coach.errors import InputError
 from tennis_coach.pipeline import PoseOptions, detection_warning, run_pose_command
@@ -298,3 +299,14 @@ def test_skeleton_without_size_is_refused(tmp_path, capsys, truth):
     path = truth.replace(points=points).save(tmp_path / "dot.json")
     assert main(["pose", str(path), "-o", str(tmp_path / "o")]) == 2
     one_error_line(capsys, "dot.json", "no size")
+
+
+@pytest.mark.parametrize("args, problem", [
+    (["pose", "clip.mp4", "-o", "out", "--start", "abc"], "invalid int value: 'abc'"),
+    (["analyze", "clip.mp4"], "the following arguments are required: -o/--outdir"),
+    (["bogus"], "invalid choice: 'bogus'"),
+])
+def test_a_usage_mistake_is_one_error_line(args, problem):
+    done = run_cli(*args)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert done.stderr.startswith("tennis-coach: error: ") and problem in done.stderr
