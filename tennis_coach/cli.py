@@ -34,8 +34,9 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
                       help="the player is left-handed (default: detected from wrist speed)")
     hand.add_argument("--right-handed", dest="handedness", action="store_const", const="right",
                       help="the player is right-handed (default: detected from wrist speed)")
-    parser.add_argument("--slow-motion", type=float, default=None, metavar="FACTOR",
-                        help="the clip plays FACTOR times slower than real time (e.g. 4)")
+    parser.add_argument("--slow-motion", type=_factor_or_auto, default=None, metavar="FACTOR",
+                        help="the clip plays FACTOR times slower than real time (e.g. 4), or "
+                             "auto: the factor the ball's fall gives")
     parser.add_argument("--no-crop", action="store_true",
                         help="run the pose model on full frames instead of the player crop")
     parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
@@ -231,11 +232,11 @@ def _cmd_pose(args: argparse.Namespace) -> None:
         end_frame=args.end,
         cutoff_hz=args.cutoff_hz,
         handedness=args.handedness,
-        slow_motion=args.slow_motion,
+        slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
         use_crop=False if args.no_crop else None,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
-                     progress=not args.quiet)
+                     progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> None:

@@ -377,16 +377,29 @@ def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptio
 
 
 def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video: bool = False,
-                     progress: bool = True) -> dict[str, Any]:
+                     progress: bool = True, auto_slow_motion: bool = False) -> dict[str, Any]:
     """`tennis-coach pose`: keypoints, angles, plot (and an annotated video) in `outdir`.
 
-    The outputs replace those of an earlier run on the same clip all together (`OutputSet`).
+    With `auto_slow_motion` the clip's slow-motion factor is the one its ball's fall gives
+    (`tennis_coach.slow_motion`; a video only). The outputs replace those of an earlier run on
+    the same clip all together (`OutputSet`).
     """
     clip = Path(clip)
     if write_video and clip.suffix.lower() in KEYPOINT_SUFFIXES:
         raise InputError(clip, "--video needs a video input, not a keypoint file")
+    if auto_slow_motion and clip.suffix.lower() in KEYPOINT_SUFFIXES:
+        raise InputError(clip, "--slow-motion auto needs a video (it measures the ball's fall); "
+                               "give the factor of a keypoint file")
     check_output_dir(outdir)
-    raw, run = load_skeleton(clip, options, progress)
+    raw, run = load_skeleton(clip, replace(options, slow_motion=1.0) if auto_slow_motion
+                             else options, progress)
+    estimate = None
+    if auto_slow_motion:
+        from tennis_coach.slow_motion import estimate_slow_motion
+
+        estimate = estimate_slow_motion(clip, raw)
+        raw = at_real_time(raw, estimate.factor)
+        check_cutoff(options, raw.fps, clip)
     result = angles_from_skeleton(raw, options)
     stem = output_stem(clip)
     with OutputSet(outdir, replaces=[f"{stem}{suffix}" for suffix in POSE_OUTPUTS.values()]) as outputs:
@@ -398,6 +411,8 @@ def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video
             write_annotated_video(clip, result, run.boxes_px, options, outputs.path(name))
             files["video"] = str(outputs.final(name))
         summary = _summary(clip, result, run, files)
+        if estimate is not None:
+            summary["slow_motion_estimate"] = estimate.to_dict()
         name = f"{stem}.summary.json"
         write_atomic(outputs.path(name), json.dumps(summary, indent=2))
     if summary["warning"]:
@@ -466,5 +481,9 @@ def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -
 def _print_summary(summary: dict[str, Any]) -> None:
     print(f"{summary['input']}: {summary['frames_with_skeleton']}/{summary['frames']} frames with "
           f"a skeleton, {summary['handedness']}-handed; {summary['cleaning_summary']}")
+    estimate = summary.get("slow_motion_estimate")
+    if estimate:
+        print(f"  slow motion x{estimate['factor']:g} from the ball's fall" if estimate["measured"]
+              else "  no ball flight to measure: real time assumed")
     for name, path in summary["files"].items():
         print(f"  {name:>18}: {path}")
