@@ -30,6 +30,7 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
     not the clip's (a bug), which a rerun tries again."""
     from tennis_coach import pipeline
 
+    _one_opencv_thread()
     started = time.perf_counter()
     record: dict[str, Any] = {"key": task.key, "clip": task.clip, "analysis": None,
                               "report_html": None, "cacheable": True}
@@ -50,6 +51,15 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
     record["worker_pid"] = os.getpid()
     record["pose_models_loaded"] = POSE_LOADS["count"]
     return record
+
+
+@lru_cache(maxsize=1)
+def _one_opencv_thread() -> None:
+    """OpenCV on one thread in a worker: the batch runs one worker per core, and OpenCV's own
+    threads (the ball pass's colour conversions and optical flow) would fight over them."""
+    import cv2
+
+    cv2.setNumThreads(1)
 
 
 def _analyze(task: ClipTask) -> Any:
