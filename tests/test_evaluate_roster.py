@@ -27,12 +27,13 @@ def _roster(folder: Path, text: str) -> Path:
 def test_csv_roster_with_optional_columns(clips):
     roster = load_roster(_roster(clips, "student,clip,session,stroke,handedness,slow_motion,"
                                         "body_mass_kg\nann,a1.json,before,forehand,left,4,55\n"
-                                        "ann,a2.json,after,,,,\nbob,b1.json,after,,,,\n"))
+                                        "ann,a2.json,after,,,,\nbob,b1.json,after,,,auto,\n"))
     first, second, third = roster.entries
     assert (first.student, first.session, first.clip) == ("ann", "before", clips / "a1.json")
     assert (first.stroke, first.handedness, first.slow_motion, first.body_mass_kg) == \
         ("forehand", "left", 4.0, 55.0)
     assert (second.stroke, second.handedness, second.slow_motion) == (None, None, None)
+    assert third.slow_motion == "auto"
     assert roster.students == ["ann", "bob"]
     assert roster.sessions == ("before", "after")
     assert roster.sessions_of("bob") == ["after"]

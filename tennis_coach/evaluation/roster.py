@@ -1,7 +1,8 @@
 """The class to evaluate: one entry per clip (student, session, clip and its own options).
 
 A roster is a CSV file with the columns `student, clip, session` and optionally `stroke`
-(the class to score against), `handedness` (auto, right, left), `slow_motion` (factor) and
+(the class to score against), `handedness` (auto, right, left), `slow_motion` (factor, or auto:
+the ball's fall gives it) and
 `body_mass_kg`; clip paths are relative to the roster's folder. Or a folder with one subfolder
 per student: clips directly in it take their session from the file name's first word
 (`before_serve.mp4`, `after-1.mp4`, `2024-03-01_fh.mp4`; otherwise one session, "single"), and
@@ -46,7 +47,7 @@ class RosterEntry:
     clip: Path
     stroke: str | None = None
     handedness: str | None = None  # None: the config's (default auto, detected)
-    slow_motion: float | None = None
+    slow_motion: float | str | None = None  # a factor, or "auto"
     body_mass_kg: float | None = None
 
 
@@ -156,8 +157,9 @@ def _entry(row: dict[str, str], base: Path, line: str, name: str | Path) -> Rost
     if handedness is not None and handedness not in HANDEDNESS:
         raise InputError(name, f"{line}: handedness must be auto, right or left, got "
                                f"{handedness!r}")
-    slow = _number(values.get("slow_motion", ""), "slow_motion", line, name)
-    if slow is not None and not slow > 0:
+    slow: float | str | None = ("auto" if values.get("slow_motion") == "auto" else
+                                _number(values.get("slow_motion", ""), "slow_motion", line, name))
+    if isinstance(slow, float) and not slow > 0:
         raise InputError(name, f"{line}: slow_motion must be positive, got {slow:g}")
     mass = _number(values.get("body_mass_kg", ""), "body_mass_kg", line, name)
     if mass is not None and not MIN_BODY_MASS_KG <= mass <= MAX_BODY_MASS_KG:

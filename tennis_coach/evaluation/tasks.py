@@ -57,7 +57,7 @@ class ClipTask:
     options: BatchOptions
     stroke: str | None
     handedness: str | None
-    slow_motion: float | None
+    slow_motion: float | str | None  # a factor, or "auto"
     body_mass_kg: float | None
 
 
