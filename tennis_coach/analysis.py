@@ -140,10 +140,11 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     `slow_motion` (default: that of `pose_options`, else 1) says how many times slower than
     real time the clip plays; "auto" takes the factor the ball's fall gives
     (`tennis_coach.slow_motion`; a video only). Without a factor, a video's ball is measured too
-    and a warning says when the clip seems to play slowed. `pose_options` is a `pipeline.PoseOptions`; `reference` is a
-    library or its file (default: the shipped one); `correction=None` skips the scores;
-    `stroke_class` scores every stroke against that class's reference (the coach knows which
-    stroke was filmed) instead of the classifier's label. With `handedness` "auto" the hitting
+    and a warning says when the clip seems to play slowed. `pose_options` is a
+    `pipeline.PoseOptions`; `reference` is a library or its file (default: the shipped one);
+    `correction=None` skips the scores; `stroke_class` scores every stroke against that
+    class's reference (the coach knows which stroke was filmed) instead of the classifier's
+    label. With `handedness` "auto" the hitting
     side is read from the strokes by `hand_model` (a `HandModel` or its file; default: the
     shipped one; False: the faster wrist's side only), after a first segmentation on the
     faster wrist's side. Each stroke's contact is then the frame `contact_model` finds most
@@ -151,13 +152,12 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     wrist-speed peak).
     """
     from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time
-    from tennis_coach.slow_motion import factor_from_balls
+    from tennis_coach.slow_motion import check_measurable_input, factor_from_balls
 
     options = pose_options or PoseOptions()
     auto = slow_motion == "auto"
-    if auto and Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
-        raise InputError(path, "--slow-motion auto needs a video (it measures the ball's fall); "
-                               "give the factor of a keypoint file")
+    if auto:
+        check_measurable_input(path)
     if slow_motion is not None:
         options = replace(options, slow_motion=1.0 if auto else slow_motion)
     if not options.slow_motion > 0:
@@ -227,9 +227,9 @@ def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness
     if video and Path(clip).suffix.lower() in KEYPOINT_SUFFIXES:
         raise InputError(clip, "--video needs a video input, not a keypoint file")
     result = analyze(clip, model, handedness, slow_motion, pose_options=pose_options,
-                     progress=progress,
-                     reference=reference, correction=correction, stroke_class=stroke_class,
-                     hand_model=hand_model, contact_model=contact_model)
+                     progress=progress, reference=reference, correction=correction,
+                     stroke_class=stroke_class, hand_model=hand_model,
+                     contact_model=contact_model)
     stem = output_stem(clip)
     path = result.save(outdir / f"{stem}.analysis.json")
     print(result.summary())
@@ -344,11 +344,9 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
 
 def _find_balls(path: str | Path, options: Any) -> BallDetections:
     """The ball tracks of the frames the pose reads."""
-    from tennis_coach.ball import find_balls
-    from tennis_coach.video import iter_frames, probe
+    from tennis_coach.ball import find_balls_in_clip
 
-    frames = iter_frames(path, options.start_frame, options.end_frame, options.max_side_px)
-    return find_balls(frames, probe(path).fps)
+    return find_balls_in_clip(path, options.start_frame, options.end_frame, options.max_side_px)
 
 
 def _can_fork(path: str | Path) -> bool:

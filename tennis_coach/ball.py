@@ -3,25 +3,26 @@
 A ball candidate is a small blob of optic-yellow colour (HSV) that moved against both the
 previous and the next frame, on the screen (an overlay stays put) and in the scene once the
 camera's own motion is taken out (the median optical flow of each frame's corners, so a panning
-camera does not make the background move). In a frame that
-repeats its neighbour (some slow-motion clips are padded with copies) the ball has not moved, so
-it is not found there and its track has a gap. Candidates are linked into tracks by nearest
-neighbour to a constant-velocity prediction, across gaps of a few frames. Positions are in the first frame's camera coordinates
-(`xy_px`), and in the frame's own pixels (`image_xy_px`) to compare with the skeleton.
-The blob's diameter is taken across its motion (4 standard deviations along its short axis),
-so motion blur does not inflate it: it gives the scale in pixels per metre at the ball's own
-depth (a tennis ball is 6.7 cm across).
+camera does not make the background move). In a frame that repeats its neighbour (some
+slow-motion clips are padded with copies) the ball has not moved, so it is not found there and
+its track has a gap. Candidates are linked into tracks by nearest neighbour to a
+constant-velocity prediction, across gaps of a few frames. Positions are in the first frame's
+camera coordinates (`xy_px`), and in the frame's own pixels (`image_xy_px`) to compare with the
+skeleton. The blob's diameter is taken across its motion (4 standard deviations along its short
+axis), so motion blur does not inflate it: it gives the scale in pixels per metre at the ball's
+own depth (a tennis ball is 6.7 cm across).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from tennis_coach.video import Frame
+from tennis_coach.video import DEFAULT_MAX_SIDE_PX, Frame, iter_frames, probe
 
 BALL_DIAMETER_M = 0.067
 
@@ -70,6 +71,8 @@ class BallDetections:
 
 @dataclass
 class _Frame:
+    """A decoded frame as the candidate search reads it."""
+
     index: int
     step: int
     gray: np.ndarray
@@ -98,6 +101,14 @@ def find_balls(frames: Iterable[Frame], fps: float, config: BallConfig = BallCon
         original_scale = frame.scale
     tracks = [_as_track(t, original_scale) for t in _link(candidates, config)]
     return BallDetections(tracks, window[-1].step + 1 if window else 0, fps)
+
+
+def find_balls_in_clip(path: str | Path, start_frame: int = 0, end_frame: int | None = None,
+                      max_side_px: int = DEFAULT_MAX_SIDE_PX, config: BallConfig = BallConfig()
+                      ) -> BallDetections:
+    """Ball tracks of a video's frames [start_frame, end_frame), read as the pose reads them."""
+    frames = iter_frames(path, start_frame, end_frame, max_side_px)
+    return find_balls(frames, probe(path).fps, config)
 
 
 def _small_gray(image: np.ndarray, scale: float) -> np.ndarray:
@@ -129,7 +140,7 @@ def _candidates(previous: _Frame, current: _Frame, following: _Frame,
     found = []
     for k in range(1, count):
         x0, y0, w, h, area = stats[k]
-        if not config.area_px[0] <= area * 1.0 <= config.area_px[1]:
+        if not config.area_px[0] <= area <= config.area_px[1]:
             continue
         ys, xs = np.nonzero(labels[y0:y0 + h, x0:x0 + w] == k)
         ys, xs = ys + y0, xs + x0
@@ -153,7 +164,8 @@ def _moved(current: _Frame, other: _Frame, xs: np.ndarray, ys: np.ndarray,
 
 
 def _diameter_px(xs: np.ndarray, ys: np.ndarray) -> float:
-    """Width of a blob across its longest axis (4 standard deviations of a disc)."""
+    """Width of a blob along its shortest axis, across the motion blur (a disc's diameter is 4
+    standard deviations)."""
     if len(xs) < 3:
         return 1.0
     smallest = np.linalg.eigvalsh(np.cov(np.vstack([xs, ys])))[0]
@@ -162,7 +174,8 @@ def _diameter_px(xs: np.ndarray, ys: np.ndarray) -> float:
 
 def _link(candidates: list[tuple[_Frame, list[tuple[float, float, float]]]],
           config: BallConfig) -> list[list[tuple[float, ...]]]:
-    """Tracks by nearest neighbour to each track's constant-velocity prediction."""
+    """Tracks by nearest neighbour to each track's constant-velocity prediction; a point is
+    (frame number, step, scene x, y, image x, y, diameter, camera offset x, y)."""
     live: list[list[tuple[float, ...]]] = []
     done: list[list[tuple[float, ...]]] = []
     for frame, found in candidates:

@@ -387,17 +387,18 @@ def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video
     clip = Path(clip)
     if write_video and clip.suffix.lower() in KEYPOINT_SUFFIXES:
         raise InputError(clip, "--video needs a video input, not a keypoint file")
-    if auto_slow_motion and clip.suffix.lower() in KEYPOINT_SUFFIXES:
-        raise InputError(clip, "--slow-motion auto needs a video (it measures the ball's fall); "
-                               "give the factor of a keypoint file")
+    if auto_slow_motion:
+        from tennis_coach.slow_motion import check_measurable_input, estimate_slow_motion
+
+        check_measurable_input(clip)
     check_output_dir(outdir)
     raw, run = load_skeleton(clip, replace(options, slow_motion=1.0) if auto_slow_motion
                              else options, progress)
     estimate = None
     if auto_slow_motion:
-        from tennis_coach.slow_motion import estimate_slow_motion
-
-        estimate = estimate_slow_motion(clip, raw)
+        estimate = estimate_slow_motion(clip, raw, start_frame=options.start_frame,
+                                        end_frame=options.end_frame,
+                                        max_side_px=options.max_side_px)
         raw = at_real_time(raw, estimate.factor)
         check_cutoff(options, raw.fps, clip)
     result = angles_from_skeleton(raw, options)

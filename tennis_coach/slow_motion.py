@@ -20,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tennis_coach.ball import BALL_DIAMETER_M, BallConfig, BallDetections, BallTrack, find_balls
+from tennis_coach.ball import BALL_DIAMETER_M, BallDetections, BallTrack, find_balls_in_clip
+from tennis_coach.errors import InputError
 from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.video import DEFAULT_MAX_SIDE_PX
 
 GRAVITY_M_S2 = 9.81
 
@@ -86,14 +88,23 @@ class SlowMotionEstimate:
                              "factor": round(f.factor, 2)} for f in self.flights]}
 
 
+def check_measurable_input(path: str | Path) -> None:
+    """InputError unless `path` is a video (a keypoint file has no frames to find the ball in)."""
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES
+
+    if Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
+        raise InputError(path, "--slow-motion auto needs a video (it measures the ball's fall); "
+                               "give the factor of a keypoint file")
+
+
 def estimate_slow_motion(path: str | Path, skeleton: SkeletonSequence | None = None,
                          config: SlowMotionConfig = SlowMotionConfig(),
-                         ball_config: BallConfig = BallConfig()) -> SlowMotionEstimate:
-    """The slow-motion factor of a video from its ball flights (`skeleton`: the clip's raw
-    skeleton in pixels, to leave out the ball while it is on the body)."""
-    from tennis_coach.video import iter_frames, probe
-
-    detections = find_balls(iter_frames(path), probe(path).fps, ball_config)
+                         start_frame: int = 0, end_frame: int | None = None,
+                         max_side_px: int = DEFAULT_MAX_SIDE_PX) -> SlowMotionEstimate:
+    """The slow-motion factor of a video's frames [start_frame, end_frame) from its ball
+    flights (`skeleton`: the clip's raw skeleton in pixels, to leave out the ball while it is
+    on the body)."""
+    detections = find_balls_in_clip(path, start_frame, end_frame, max_side_px)
     return factor_from_balls(detections, skeleton, config)
 
 
