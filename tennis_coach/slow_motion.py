@@ -5,11 +5,13 @@ ratio of the fall acceleration measured in the clip to g gives k = 1 / sqrt(rati
 the ball itself (6.7 cm across, measured across its motion), at its own depth, so neither the
 player's size nor the camera's distance enters. Each ball track (`tennis_coach.ball`) is cut into
 pieces that one parabola fits (between bounces and hits); a piece counts as a flight when the
-ball is big enough to measure, travels several diameters, stays clear of the player's body (the
-ball in the tossing hand, or a yellow patch of clothing, is not in free flight), flies alone
-(balls carried in a basket come in groups) and falls measurably. Topspin makes a ball fall faster than g, backspin slower, so one flight can be
-out by a factor of about 1.4 on k; the estimate is the median over the flights. A clip without
-a measurable flight (a real-speed ball is a faint streak, or out of view) reads as real time.
+ball is big enough to measure and of a steady size (a wavering ruler measures nothing), travels
+several diameters, stays clear of the player's body (the ball in the tossing hand, or a yellow
+patch of clothing, is not in free flight), flies alone (balls carried in a basket come in
+groups) and falls measurably. Topspin makes a ball fall faster than g, backspin slower, so one
+flight can be out by a factor of about 1.4 on k; the estimate is the median over the flights. A
+clip without a measurable flight (a real-speed ball is a faint streak, or out of view) reads as
+real time.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ class SlowMotionConfig:
     # the ball's size may change this much over a flight (more: it moves in depth, and
     # perspective bends its path)
     max_diameter_change: float = 0.12
+    # the ball's measured size may spread this much over a flight (interquartile range over the
+    # median): a ruler that wavers (a blurred streak) does not measure the fall
+    max_diameter_spread: float = 0.2
     max_camera_diameters: float = 1.0  # camera motion per frame, in ball diameters
     neighbour_diameters: float = 5.0  # another candidate this close is a neighbour
     max_crowded_share: float = 0.1  # of a flight's frames with a neighbour
@@ -221,15 +226,17 @@ def measure_flight(piece: BallTrack, fps: float) -> Flight:
 
 
 def _measurable(flight: Flight, piece: BallTrack, config: SlowMotionConfig) -> bool:
-    """Big and far-travelled enough, in the picture's plane, under a steady camera, and
-    falling measurably."""
+    """Big and far-travelled enough, of a steady size, in the picture's plane, under a steady
+    camera, and falling measurably."""
     diameter = flight.diameter_px
     travel = float(np.linalg.norm(piece.xy_px[-1] - piece.xy_px[0]))
     third = max(len(piece) // 3, 1)
     sizes = np.median(piece.diameter_px[:third]), np.median(piece.diameter_px[-third:])
+    quartiles = np.percentile(piece.diameter_px, [25, 75])
     camera_speed = np.linalg.norm(np.diff(piece.camera_px, axis=0), axis=1) / np.diff(piece.step)
     return (len(piece) >= config.min_steps and diameter >= config.min_diameter_px
             and travel >= config.min_travel_diameters * diameter
             and abs(sizes[1] - sizes[0]) <= config.max_diameter_change * diameter
+            and quartiles[1] - quartiles[0] <= config.max_diameter_spread * diameter
             and float(np.median(camera_speed)) <= config.max_camera_diameters * diameter
             and flight.gravity_ratio - 2 * flight.gravity_ratio_sd > 0)

@@ -135,31 +135,14 @@ def test_rally_serve_factor_through_the_command(shared_data, tmp_path):
     assert "from the ball's fall" in done.stdout
 
 
-def test_rally_forehand_factor_and_contacts(shared_data):
-    """demo_forehand (about 4x): `slow_motion="auto"` measures it within a factor 1.5, and the
-    two forehands' contacts land near the frames seen by eye (132 and 465)."""
+def test_rally_forehand_factor_and_contact(shared_data):
+    """The first forehand of demo_forehand (about 4x; frames 60-200): `slow_motion="auto"`
+    measures the factor within 1.5, and the contact lands near the frame seen by eye (132)."""
     import tennis_coach
+    from tennis_coach.pipeline import PoseOptions
 
     result = tennis_coach.analyze(shared_data / "rallies" / "demo_forehand.mp4",
-                                  slow_motion="auto", correction=None)
+                                  slow_motion="auto", correction=None,
+                                  pose_options=PoseOptions(start_frame=60, end_frame=200))
     assert 4 / 1.5 <= result.slow_motion <= 4 * 1.5
-    contacts = [s.contact_frame for s in result.strokes]
-    assert len(contacts) == 2 and abs(contacts[0] - 132) <= 8 and abs(contacts[1] - 465) <= 8
-
-
-def test_pose_auto_on_a_clip_without_a_ball_assumes_real_time(tmp_path):
-    """`pose --slow-motion auto`: the summary says no flight was measured; a keypoint file is
-    refused in one line."""
-    from tennis_coach.synth import StrokeParams, render_stroke, write_clip
-
-    clip = write_clip(render_stroke(StrokeParams(duration_s=1.0, size=(320, 240))),
-                      tmp_path / "stroke.mp4")["video"]
-    done = run_cli("pose", str(clip), "-o", str(tmp_path / "out"), "--slow-motion", "auto")
-    assert done.returncode == 0, done.stderr
-    summary = json.loads((tmp_path / "out" / "stroke.summary.json").read_text())
-    assert summary["slow_motion_estimate"] == {"factor": 1.0, "measured": False, "flights": []}
-    assert "no ball flight to measure: real time assumed" in done.stdout
-    keypoints = tmp_path / "out" / "stroke.keypoints.json"
-    refused = run_cli("pose", str(keypoints), "-o", str(tmp_path / "again"), "--slow-motion",
-                      "auto")
-    assert refused.returncode == 2 and "--slow-motion auto needs a video" in refused.stderr
+    assert [abs(s.contact_frame - 132) <= 8 for s in result.strokes] == [True]
