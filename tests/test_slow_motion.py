@@ -146,3 +146,21 @@ def test_rally_forehand_factor_and_contact(shared_data):
                                   pose_options=PoseOptions(start_frame=60, end_frame=200))
     assert 4 / 1.5 <= result.slow_motion <= 4 * 1.5
     assert [abs(s.contact_frame - 132) <= 8 for s in result.strokes] == [True]
+
+
+def test_pose_auto_on_a_clip_without_a_ball_assumes_real_time(tmp_path):
+    """`pose --slow-motion auto`: the summary says no flight was measured; a keypoint file is
+    refused in one line."""
+    from tennis_coach.synth import StrokeParams, render_stroke, write_clip
+
+    clip = write_clip(render_stroke(StrokeParams(duration_s=1.0, size=(320, 240))),
+                      tmp_path / "stroke.mp4")["video"]
+    done = run_cli("pose", str(clip), "-o", str(tmp_path / "out"), "--slow-motion", "auto")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "out" / "stroke.summary.json").read_text())
+    assert summary["slow_motion_estimate"] == {"factor": 1.0, "measured": False, "flights": []}
+    assert "no ball flight to measure: real time assumed" in done.stdout
+    keypoints = tmp_path / "out" / "stroke.keypoints.json"
+    refused = run_cli("pose", str(keypoints), "-o", str(tmp_path / "again"), "--slow-motion",
+                      "auto")
+    assert refused.returncode == 2 and "--slow-motion auto needs a video" in refused.stderr
