@@ -163,8 +163,7 @@ def cmd_slow_motion() -> dict:
     import tempfile
     import time
 
-    from tennis_coach.analysis import _find_balls
-    from tennis_coach.pipeline import PoseOptions
+    from tennis_coach.ball import find_balls_in_clip
     from tennis_coach.slow_motion import factor_from_balls
 
     data = require_shared_data()
@@ -174,7 +173,7 @@ def cmd_slow_motion() -> dict:
     for clip in clips:
         skeleton = cached_skeleton(clip, CACHE)
         started = time.perf_counter()
-        estimate = factor_from_balls(_find_balls(clip, PoseOptions()), skeleton)
+        estimate = factor_from_balls(find_balls_in_clip(clip), skeleton)
         out["clips"][clip.name] = {**estimate.to_dict(),
                                    "seconds": round(time.perf_counter() - started, 2)}
     slowed = {name: r["factor"] for name, r in out["clips"].items() if r["factor"] > 1}

@@ -280,7 +280,7 @@ def _cmd_analyze(args: argparse.Namespace) -> None:
                         progress=not args.quiet, reference=args.reference, correction=correction,
                         report=args.report, video=args.video, stroke_class=args.stroke,
                         hand_model=args.hand_model, contact_model=args.contact_model,
-                        slow_motion="auto" if auto else args.slow_motion)
+                        slow_motion=args.slow_motion)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:

@@ -399,8 +399,7 @@ def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video
         estimate = estimate_slow_motion(clip, raw, start_frame=options.start_frame,
                                         end_frame=options.end_frame,
                                         max_side_px=options.max_side_px)
-        raw = at_real_time(raw, estimate.factor)
-        check_cutoff(options, raw.fps, clip)
+        raw = at_real_time(raw, estimate.factor)  # a faster rate: the cutoff stays valid
     result = angles_from_skeleton(raw, options)
     stem = output_stem(clip)
     with OutputSet(outdir, replaces=[f"{stem}{suffix}" for suffix in POSE_OUTPUTS.values()]) as outputs:

@@ -69,15 +69,12 @@ def _analyze(task: ClipTask) -> Any:
     from tennis_coach.pipeline import PoseOptions
 
     options = task.options
-    auto = task.slow_motion == "auto"
-    pose_options = PoseOptions.from_config(options.config,
-                                           slow_motion=None if auto else task.slow_motion,
-                                           handedness=task.handedness)
+    pose_options = PoseOptions.from_config(options.config, handedness=task.handedness)
     correction = load_correction_config(
         options.config, mode=options.mode,
         body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg)
     return analyze(task.clip, stroke_model(options.model), pose_options.handedness,
-                   "auto" if auto else None, pose_options=pose_options, reference=options.reference,
+                   task.slow_motion, pose_options=pose_options, reference=options.reference,
                    correction=correction, stroke_class=task.stroke, hand_model=helpers()[0],
                    contact_model=helpers()[1])
 
