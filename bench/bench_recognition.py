@@ -32,7 +32,8 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import UNCERTAIN_BELOW, _classify, side_and_strokes  # noqa: E402
+from tennis_coach.analysis import (UNCERTAIN_BELOW, _classify, one_hit_per_overhead,  # noqa: E402
+                                   side_and_strokes)
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
                                             cached_skeleton,
                                             stroke_contacts,
@@ -58,6 +59,7 @@ def analyze_path(skeleton, model: StrokeModel, hands=None) -> tuple[str | None, 
     cleaned, _ = clean(skeleton, model.feature_config.kinematics)
     _, _, strokes = side_and_strokes(skeleton, cleaned, "auto", hands)
     results = [_classify(skeleton, stroke, k, model) for k, stroke in enumerate(strokes)]
+    results, _ = one_hit_per_overhead(results, strokes, cleaned.fps)
     if not results:
         return None, 0.0, 0
     best = max(results, key=lambda r: r.probability)

@@ -6,7 +6,9 @@ seconds; frame numbers are the clip's); the hitting side is
 decided once for the whole clip (`handedness`, or read from the strokes by the hand model,
 `classify.handedness`, after a first segmentation on the faster wrist's side); strokes are
 found by `segment.strokes_in` and each one is classified by the stroke model (default: the shipped
-strokes7 model) from the features of its window around contact. Each stroke is then corrected
+strokes7 model) from the features of its window around contact; of two overheads (serve or
+smash) closer than `OVERHEAD_GAP_S`, the first is the toss and take-back of the second and is
+dropped (`one_hit_per_overhead`). Each stroke is then corrected
 and scored against the expert reference of its class (`tennis_coach.correction`): score, joint
 and phase scores, ranked advice, the tracking model's mode and the reference used.
 """
@@ -43,6 +45,11 @@ if TYPE_CHECKING:
 
 FORK_POSE = True  # run a video's pose in a forked process while this one loads the models
 UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
+OVERHEADS = ("serve", "smash")
+# Nobody hits two overheads this close (real seconds between contacts): the ball must fly to the
+# other side and back. Closer ones are one serve or smash found twice, its toss and take-back
+# first (a serve in slow motion played at the clip's rate spreads them apart).
+OVERHEAD_GAP_S = 2.5
 
 
 @dataclass(frozen=True)
@@ -190,6 +197,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     side, prepared, strokes = side_and_strokes(skeleton, cleaned, handedness, hands,
                                                segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]
+    results, strokes = one_hit_per_overhead(results, strokes, prepared.fps)
     if contacts is not None:  # after classifying: the stroke model reads speed-peak windows
         strokes = contacts.refine(prepared, strokes, segment_config)
     results = [replace(result, **_span(stroke, prepared))
@@ -262,6 +270,18 @@ def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: Str
         end_s=span["end_s"], label=model.classes[best], probability=round(float(proba[best]), 4),
         probabilities={c: round(float(p), 4) for c, p in zip(model.classes, proba)},
         peak_wrist_speed=span["peak_wrist_speed"], phases=span["phases"])
+
+
+def one_hit_per_overhead(results: list[StrokeResult], strokes: list[Stroke], fps: float
+                         ) -> tuple[list[StrokeResult], list[Stroke]]:
+    """The classified strokes without any overhead that another overhead follows within
+    `OVERHEAD_GAP_S` (see there), renumbered."""
+    kept = [k for k, result in enumerate(results)
+            if not (result.label in OVERHEADS and k + 1 < len(results)
+                    and results[k + 1].label in OVERHEADS
+                    and strokes[k + 1].contact - strokes[k].contact < OVERHEAD_GAP_S * fps)]
+    return ([replace(results[k], index=n) for n, k in enumerate(kept)],
+            [strokes[k] for k in kept])
 
 
 def side_and_strokes(skeleton: SkeletonSequence, cleaned: SkeletonSequence, handedness: str,

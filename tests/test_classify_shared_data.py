@@ -43,6 +43,19 @@ def test_rally_demos_have_the_strokes_counted_by_eye(clip, n_strokes, slow_motio
     assert len(find_strokes(sequence, "right")) == n_strokes
 
 
+def test_analyze_counts_one_serve_where_the_toss_makes_a_second_peak():
+    """At x4 the rally serve's toss and take-back is a wrist-speed peak of its own, 1.4 s of
+    real time before the hit's; analyze keeps one overhead, the hit (by eye near frame 405)."""
+    from tennis_coach.analysis import analyze
+
+    if not DEFAULT_MODEL.is_file():
+        pytest.skip(f"shipped model {DEFAULT_MODEL} absent")
+    result = analyze(DATA / "rallies" / "demo_serve_pipeline.json", slow_motion=4.0,
+                     correction=None)
+    assert [s.label in ("serve", "smash") for s in result.strokes] == [True]
+    assert abs(result.strokes[0].contact_frame - 405) <= 15
+
+
 def test_shipped_model_names_an_alphapose_serve(tmp_path):
     """A source the model never saw (AlphaPose COCO-17 keypoints of a Federer serve)."""
     if not DEFAULT_MODEL.is_file():

@@ -204,3 +204,33 @@ def test_a_moved_contact_rebuilds_the_phases_around_it():
     contact_phase = next(p for p in moved.phases if p.name == "contact")
     assert (contact_phase.start, contact_phase.end) == (moved.contact, moved.contact + 1)
     assert moved.start <= moved.contact < moved.end
+
+def _classified(labels_and_contacts_s: list[tuple[str, float]]):
+    """StrokeResults and Strokes at the given contacts (s at FPS) with the given labels."""
+    from tennis_coach.analysis import StrokeResult
+    from tennis_coach.segment import Stroke
+
+    strokes = [Stroke(int(c * FPS) - 10, int(c * FPS), int(c * FPS) + 10, 5.0, ())
+               for _, c in labels_and_contacts_s]
+    results = [StrokeResult(k, s.start, s.contact, s.end, s.start / FPS, s.contact / FPS,
+                            s.end / FPS, label, 0.9, {label: 0.9}, 5.0, [])
+               for k, ((label, _), s) in enumerate(zip(labels_and_contacts_s, strokes))]
+    return results, strokes
+
+
+@pytest.mark.parametrize("found, kept", [
+    ([("serve", 1.5), ("serve", 3.4)], [3.4]),  # toss and take-back, then the hit
+    ([("smash", 0.7), ("serve", 3.0)], [3.0]),
+    ([("serve", 1.0), ("serve", 4.0)], [1.0, 4.0]),  # 3 s apart: two serves
+    ([("forehand", 1.0), ("serve", 2.0)], [1.0, 2.0]),  # only overheads are merged
+    ([("serve", 1.0), ("forehand", 2.0)], [1.0, 2.0]),
+])
+def test_of_two_close_overheads_only_the_hit_is_kept(found, kept):
+    """A slow-motion serve played at the clip's rate shows its toss as a stroke 1-2 s before
+    the hit; nobody hits two overheads within 2.5 s."""
+    from tennis_coach.analysis import one_hit_per_overhead
+
+    results, strokes = one_hit_per_overhead(*_classified(found), FPS)
+    assert [s.contact / FPS for s in strokes] == kept
+    assert [r.contact_s for r in results] == kept and [r.index for r in results] == \
+        list(range(len(kept)))
