@@ -1,6 +1,7 @@
 """Stroke recognition through the path a user runs (issue 9), on strokes7 block 5-fold CV.
 
     python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
+    python bench/bench_recognition.py cv --world  # the same with the 3D channels in the features
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
@@ -38,7 +39,7 @@ from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, Traini
                                             cached_skeleton,
                                             stroke_contacts,
                                             block_groups, discover, load_skeletons)
-from tennis_coach.features import pair_matrix  # noqa: E402
+from tennis_coach.features import FeatureConfig, pair_matrix  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.segment import strokes_in  # noqa: E402
 
@@ -108,6 +109,11 @@ def cmd_cv() -> dict:
     out["uncertain"] = {"share": round(float((conf[found] < UNCERTAIN_BELOW).mean()), 3),
                         "accuracy_when_sure": round(float(right[found & (conf >= UNCERTAIN_BELOW)]
                                                           .mean()), 3)}
+    out["clips"] = [{"clip": Path(path).name, "true": str(truth), "analyze_path": found,
+                     "probability": round(float(p), 3), "strokes": int(count),
+                     "true_window": str(w)}
+                    for path, truth, found, p, count, w in zip(paths, labels, user, confidence,
+                                                              counts, window)]
     out["confusion_analyze_path"] = pd.crosstab(pd.Series(labels, name="true"),
                                                 pd.Series([u or "none" for u in user],
                                                           name="predicted")).to_dict()
@@ -341,7 +347,7 @@ def _hand_training_set():
     from tennis_coach.classify.handedness import label_pairs, read_hand_labels
 
     labels = read_hand_labels(HAND_LABELS, require_shared_data())
-    return labels, label_pairs(labels, CACHE, OPTIONS.feature_config, progress=False)
+    return labels, label_pairs(labels, CACHE, FeatureConfig(), progress=False)
 
 
 def _hand_model_without(labels, X: np.ndarray, group: str):
@@ -397,8 +403,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands",
                                          "label-files", "slow-motion"])
+    parser.add_argument("--world", action="store_true",
+                        help="cv: the stroke model also reads the 3D channels "
+                             "(FeatureConfig.world)")
     args = parser.parse_args()
-    result = {"cv": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
+    if args.world and args.what != "cv":
+        parser.error("--world goes with cv")
+    if args.world:
+        global OPTIONS
+        OPTIONS = TrainingOptions(feature_config=FeatureConfig(world=True))
+        args.what += "_world"
+    result = {"cv": cmd_cv, "cv_world": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
               "labels": cmd_labels, "hands": cmd_hands,
               "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}[args.what]()
     save_results(f"recognition_{args.what.replace('-', '_')}", result)

@@ -43,8 +43,9 @@ import pandas as pd
 from scipy.ndimage import gaussian_filter1d
 from tqdm import tqdm
 
+from tennis_coach.errors import InputError
 from tennis_coach.kinematics import (
-    KinematicsConfig, clean, joint_angles, mirror, to_right_handed)
+    KinematicsConfig, clean, joint_angles, lowpass, mirror, to_right_handed)
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -65,6 +66,11 @@ GRID_Y = np.array([-np.inf, -0.5, 0.3, 1.0, 1.5, np.inf])
 N_DIRECTIONS = 8
 DISTANCE_QUANTILES = (10, 50, 90)
 SPEED_SMOOTH_S = 0.05  # Gaussian sigma (s) of the speed used to find contact
+WORLD_JOINTS: tuple[str, ...] = (
+    "right_wrist", "right_elbow", "right_shoulder", "left_wrist", "left_elbow", "left_shoulder",
+    "nose", "right_knee", "left_knee", "right_ankle", "left_ankle",
+)
+HIP_AXES = ("across", "up", "forward")
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,7 @@ class FeatureConfig:
     context_s: float = 1.0
     edge_margin_s: float = 0.15
     kinematics: KinematicsConfig = field(default_factory=KinematicsConfig)
+    world: bool = False  # add the 3D channels of `world_channels` (needs `world_xyz`)
 
 
 # ----- names -----------------------------------------------------------------------------------
@@ -104,11 +111,24 @@ def shape_names() -> list[str]:
     return names + [f"wrist_distance_q{q}" for q in DISTANCE_QUANTILES]
 
 
+def world_channel_names() -> list[str]:
+    """Names of the per-instant 3D channels (`world_channels`), in column order."""
+    names = [f"{joint}_3d_{axis}" for joint in WORLD_JOINTS for axis in HIP_AXES]
+    names += ["trunk_twist_3d", "trunk_lean_forward_3d", "trunk_lean_side_3d"]
+    names += [f"{side}_{joint}_3d_angle" for side in SIDES for joint in ("elbow", "knee")]
+    names += [f"{side}_arm_elevation_3d" for side in SIDES]
+    return names + [f"{side}_wrist_speed_3d" for side in SIDES] + ["wrist_distance_3d"]
+
+
 def feature_names(config: FeatureConfig = FeatureConfig()) -> list[str]:
     """Names of the `stroke_features` vector entries."""
-    channels = channel_names()
+    names = _sampled_names(channel_names(), config) + shape_names()
+    return names + (_sampled_names(world_channel_names(), config) if config.world else [])
+
+
+def _sampled_names(channels: list[str], config: FeatureConfig) -> list[str]:
     samples = [f"{c}@{k}" for k in range(config.n_samples) for c in channels]
-    return samples + [f"{c}_{stat}" for stat in SUMMARY_STATS for c in channels] + shape_names()
+    return samples + [f"{c}_{stat}" for stat in SUMMARY_STATS for c in channels]
 
 
 # ----- body frame --------------------------------------------------------------------------------
@@ -171,6 +191,74 @@ def frame_channels(sequence: SkeletonSequence) -> pd.DataFrame:
                *widths]
     table = pd.DataFrame(np.column_stack(columns), columns=channel_names())
     return table.interpolate(limit_direction="both").fillna(0.0)
+
+
+def world_channels(sequence: SkeletonSequence, config: FeatureConfig = FeatureConfig()
+                   ) -> pd.DataFrame:
+    """(T, C) per-frame 3D channels of a prepared sequence with `world_xyz`, gaps filled.
+
+    The 3D joints are low-passed as `kinematics.clean` does the 2D ones, then put in the hips'
+    frame (`hip_frame`), so they do not depend on where the camera stands: positions in torso
+    lengths, the shoulder line's turn against the hip line and the trunk's lean (/ 180 deg),
+    elbow and knee angles and each upper arm's elevation from the trunk (/ 180 deg), wrist
+    speeds (torso lengths per s) and the distance between the wrists.
+    """
+    if sequence.world_xyz is None:
+        raise InputError(sequence.source or None, "these features need the pose model's 3D "
+                         "world landmarks, and this skeleton has none")
+    world = _smoothed_world(sequence.world_xyz, sequence.fps, config.kinematics)
+    body = hip_frame(world)
+    joint = {name: body[:, JOINT_INDEX[name]] for name in JOINT_INDEX}
+    positions = [joint[j][:, axis] for j in WORLD_JOINTS for axis in range(3)]
+    shoulders = joint["right_shoulder"] - joint["left_shoulder"]
+    trunk = joint["neck"] - joint["pelvis"]
+    turn = [np.arctan2(-shoulders[:, 2], shoulders[:, 0]) / np.pi,
+            np.arctan2(trunk[:, 2], trunk[:, 1]) / np.pi,
+            np.arctan2(trunk[:, 0], trunk[:, 1]) / np.pi]
+    angles = [_angle_3d(joint[f"{side}_{a}"] - joint[f"{side}_{b}"],
+                        joint[f"{side}_{c}"] - joint[f"{side}_{b}"]) / 180.0
+              for side in SIDES for a, b, c in (("shoulder", "elbow", "wrist"),
+                                                ("hip", "knee", "ankle"))]
+    elevation = [_angle_3d(joint[f"{side}_elbow"] - joint[f"{side}_shoulder"], -trunk) / 180.0
+                 for side in SIDES]
+    wrists = [joint[f"{side}_wrist"] for side in SIDES]
+    speeds = [np.linalg.norm(np.gradient(w, 1.0 / sequence.fps, axis=0), axis=1)
+              if len(w) > 1 else np.zeros(len(w)) for w in wrists]
+    columns = [*positions, *turn, *angles, *elevation, *speeds,
+               np.linalg.norm(wrists[0] - wrists[1], axis=1)]
+    table = pd.DataFrame(np.column_stack(columns), columns=world_channel_names())
+    return table.interpolate(limit_direction="both").fillna(0.0)
+
+
+def hip_frame(world_xyz: np.ndarray) -> np.ndarray:
+    """(T, J, 3) 3D joints relative to the pelvis in the hips' frame (across: towards the right
+    hip, horizontal; up; forward: the way the hips face), in torso lengths."""
+    relative = world_xyz - world_xyz[:, [JOINT_INDEX["pelvis"]]]
+    up = np.array([0.0, -1.0, 0.0])  # BlazePose's world y points down
+    across = world_xyz[:, JOINT_INDEX["right_hip"]] - world_xyz[:, JOINT_INDEX["left_hip"]]
+    across = across - np.outer(across @ up, up)
+    across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-9)
+    forward = np.cross(across, up)
+    axes = np.stack([across, np.broadcast_to(up, across.shape), forward], axis=1)  # (T, 3, 3)
+    body = np.einsum("tjk,tak->tja", relative, axes)
+    torso = np.linalg.norm(body[:, JOINT_INDEX["neck"]], axis=1)
+    scale = float(np.nanmedian(torso)) if np.isfinite(torso).any() else 1.0
+    return body / (scale if np.isfinite(scale) and scale > 0 else 1.0)
+
+
+def _smoothed_world(world_xyz: np.ndarray, fps: float, config: KinematicsConfig) -> np.ndarray:
+    """Gaps filled over time, then the Butterworth low-pass of `kinematics.clean`."""
+    flat = pd.DataFrame(world_xyz.reshape(len(world_xyz), -1))
+    flat = flat.interpolate(limit_direction="both").to_numpy()
+    out = np.column_stack([lowpass(flat[:, k], fps, config.cutoff_hz, config.filter_order)[0]
+                           for k in range(flat.shape[1])]) if len(flat) else flat
+    return out.reshape(world_xyz.shape)
+
+
+def _angle_3d(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unsigned angle between two (T, 3) vector series, 0..180 deg."""
+    cross = np.linalg.norm(np.cross(u, v), axis=1)
+    return np.degrees(np.arctan2(cross, (u * v).sum(axis=1)))
 
 
 def shape_descriptors(channels: pd.DataFrame) -> np.ndarray:
@@ -253,9 +341,12 @@ def _features(prepared: SkeletonSequence, contact: int | None, config: FeatureCo
     window = _resampled(channels, contact, prepared.fps, config)
     half = int(round(config.context_s * prepared.fps))
     context = channels.iloc[max(0, contact - half):contact + half + 1]
-    return np.concatenate([window.to_numpy().ravel(),
-                           window.agg(list(SUMMARY_STATS)).to_numpy().ravel(),
-                           shape_descriptors(context)])
+    parts = [window.to_numpy().ravel(), window.agg(list(SUMMARY_STATS)).to_numpy().ravel(),
+             shape_descriptors(context)]
+    if config.world:
+        world = _resampled(world_channels(prepared, config), contact, prepared.fps, config)
+        parts += [world.to_numpy().ravel(), world.agg(list(SUMMARY_STATS)).to_numpy().ravel()]
+    return np.concatenate(parts)
 
 
 def _resampled(channels: pd.DataFrame, contact: int, fps: float, config: FeatureConfig

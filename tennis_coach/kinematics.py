@@ -89,14 +89,17 @@ class CleaningReport:
 
 def clean(sequence: SkeletonSequence, config: KinematicsConfig = KinematicsConfig()
           ) -> tuple[SkeletonSequence, CleaningReport]:
-    """Repair left/right swaps, reject outliers, fill short gaps, low-pass every joint.
+    """Repair left/right swaps, reject outliers, fill short gaps, low-pass every joint (the 3D
+    joints, `world_xyz`, get the swap repair only).
 
     A variable-frame-rate sequence is cleaned on a regular grid (`SkeletonSequence.uniform`)
     and sampled back at its own frames' times, so it keeps one row per decoded frame."""
     if sequence.variable_rate:
         regular, report = clean(sequence.uniform(), config)
+        world = (None if sequence.world_xyz is None
+                 else repair_swaps(sequence, config.min_confidence)[0].world_xyz)
         return sequence.replace(points=add_derived_joints(
-            regular.resampled_points(sequence.time_s))), report
+            regular.resampled_points(sequence.time_s)), world_xyz=world), report
     sequence, n_swapped = repair_swaps(sequence, config.min_confidence)
     points = sequence.points.copy()
     missing = ~(points[..., 2] >= config.min_confidence) | ~np.isfinite(points[..., :2]).all(-1)
@@ -162,7 +165,11 @@ def repair_swaps(sequence: SkeletonSequence, min_confidence: float = 0.3,
         return sequence, 0
     points = sequence.points.copy()
     points[swapped] = points[swapped][:, order]
-    return sequence.replace(points=add_derived_joints(points)), int(swapped.sum())
+    world = None if sequence.world_xyz is None else sequence.world_xyz.copy()
+    if world is not None:
+        world[swapped] = world[swapped][:, order]
+    return (sequence.replace(points=add_derived_joints(points), world_xyz=world),
+            int(swapped.sum()))
 
 
 def hampel(track: np.ndarray, window: int, n_sigma: float, min_jump: float = 0.0
@@ -352,12 +359,16 @@ def detect_handedness(sequence: SkeletonSequence, left_ratio: float = LEFT_HANDE
 
 
 def mirror(sequence: SkeletonSequence) -> SkeletonSequence:
-    """Mirror left-right: flip x about the image centre and swap left/right joint names."""
+    """Mirror left-right: flip x about the image centre (3D joints: about the hips' plane) and
+    swap left/right joint names."""
     width = float(sequence.image_size[0]) if sequence.image_size else 1.0
     order = [sequence.joint_names.index(MIRROR_PAIRS.get(n, n)) for n in sequence.joint_names]
     points = sequence.points[:, order].copy()
     points[..., 0] = width - points[..., 0]
-    return sequence.replace(points=add_derived_joints(points))
+    world = None if sequence.world_xyz is None else sequence.world_xyz[:, order].copy()
+    if world is not None:
+        world[..., 0] = -world[..., 0]
+    return sequence.replace(points=add_derived_joints(points), world_xyz=world)
 
 
 def to_right_handed(sequence: SkeletonSequence, handedness: str = "auto"

@@ -228,7 +228,7 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
         grower.prime([f.image for f in first])
         tracker = CropTracker((first[0].image.shape[1], first[0].image.shape[0]),
                               options.crop_margin, options.min_crop_px)
-        landmarks, boxes, used_crop, fg_ms, times, indices = [], [], [], [], [], []
+        landmarks, world, boxes, used_crop, fg_ms, times, indices = [], [], [], [], [], [], []
         joints = None
         started = time.perf_counter()
         for n, frame in enumerate(chain(first, frames)):
@@ -251,6 +251,8 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
             points = found.points if found else np.full((33, 3), np.nan)
             joints = landmark_joints(points) if found else None
             landmarks.append(points)
+            world.append(found.world_xyz if found and found.world_xyz is not None
+                         else np.full((33, 3), np.nan))
             times.append(frame.time_s)
             indices.append(frame.index)
             bar.update(1)
@@ -258,7 +260,8 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
-    skeleton, vfr = _to_sequence(raw, np.array(times), np.array(indices), info, str(path))
+    skeleton, vfr = _to_sequence(raw, np.array(times), np.array(indices), info, str(path),
+                                 np.array(world))
     if not skeleton.detected().any():
         raise InputError(path, "no person detected in any frame")
     boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
@@ -290,13 +293,16 @@ def _progress_bar(total: int | None, enabled: bool, name: str):
 
 
 def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info: Any,
-                 source: str) -> tuple[SkeletonSequence, bool]:
-    """Canonical sequence of the decoded frames; a variable-frame-rate clip keeps its container
-    times (`SkeletonSequence.timestamps_s`) and the median frame spacing as its fps."""
+                 source: str, world_xyz: np.ndarray | None = None
+                 ) -> tuple[SkeletonSequence, bool]:
+    """Canonical sequence of the decoded frames (with the 3D world landmarks when given); a
+    variable-frame-rate clip keeps its container times (`SkeletonSequence.timestamps_s`) and
+    the median frame spacing as its fps."""
     conf = np.nan_to_num(raw[..., 2], nan=0.0)
     seq = SkeletonSequence.from_joint_arrays(raw[..., :2], conf, BLAZEPOSE_LANDMARKS, info.fps,
                                              image_size=(info.width, info.height),
-                                             frame_index=indices, source=source)
+                                             frame_index=indices, source=source,
+                                             world_xyz=world_xyz)
     timed = seq.replace(timestamps_s=times_s) if len(times_s) > 2 and (
         np.diff(times_s) > 0).all() else seq
     if not timed.variable_rate:

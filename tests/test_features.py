@@ -118,3 +118,38 @@ def test_windows_are_in_seconds_whatever_the_frame_rate(factor):
     expected = stroke_channels(real, "right")
     got = stroke_channels(dense, "right")
     np.testing.assert_allclose(got.to_numpy(), expected.to_numpy(), rtol=0.1, atol=0.05)
+
+
+def with_world(sequence: SkeletonSequence, yaw_deg: float = 0.0) -> SkeletonSequence:
+    """The sequence with 3D joints: its body-frame positions in metres, the arm swinging
+    forward in depth, seen by a camera turned `yaw_deg` about the vertical."""
+    xy = (sequence.xy - sequence.xy[:, [sequence.joint_names.index("pelvis")]]) / 200.0
+    depth = 0.3 * (xy[..., :1] - xy[:, [sequence.joint_names.index("right_shoulder")], :1])
+    world = np.concatenate([xy, depth], axis=2)  # x right, y down, z away from the camera
+    yaw = np.radians(yaw_deg)
+    turn = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+    return sequence.replace(world_xyz=world @ turn.T)
+
+
+def test_3d_channels_do_not_depend_on_where_the_camera_stands():
+    from tennis_coach.features import FeatureConfig
+
+    config = FeatureConfig(world=True)
+    assert stroke_features(with_world(stroke()), "right", config=config).shape == \
+        (len(feature_names(config)),)
+    front = stroke_features(with_world(stroke()), "right", config=config)[-len(
+        feature_names(config)) + len(feature_names()):]
+    turned = stroke_features(with_world(stroke(), 50.0), "right", config=config)[-len(
+        feature_names(config)) + len(feature_names()):]
+    np.testing.assert_allclose(turned, front, atol=1e-6)
+    left_handed = stroke_features(mirror(with_world(stroke())), "left", config=config)
+    np.testing.assert_allclose(left_handed[len(feature_names()):], front, atol=1e-6)
+
+
+def test_3d_channels_without_3d_joints_are_one_clear_error():
+    from tennis_coach.errors import InputError
+    from tennis_coach.features import FeatureConfig
+
+    with pytest.raises(InputError, match="3D world landmarks"):
+        stroke_features(stroke().replace(source="shot.csv"), "right",
+                        config=FeatureConfig(world=True))

@@ -196,6 +196,13 @@ def test_a_few_frames_with_left_and_right_swapped_are_repaired():
     repaired, n_swapped = kinematics.repair_swaps(to_sequence(swapped))
     assert n_swapped == 2
     np.testing.assert_allclose(repaired.xy, truth.xy, atol=1e-9)
+    # the 3D joints (here the 2D ones at depth 0) are swapped back with them
+    def as_3d(seq):
+        return np.concatenate([seq.xy / 100, 0 * seq.xy[..., :1]], axis=2)
+
+    swapped_3d = to_sequence(swapped)
+    repaired = kinematics.repair_swaps(swapped_3d.replace(world_xyz=as_3d(swapped_3d)))[0]
+    np.testing.assert_allclose(repaired.world_xyz, as_3d(truth), atol=1e-9)
     again, none = kinematics.repair_swaps(truth)
     assert none == 0 and np.array_equal(again.xy, truth.xy, equal_nan=True)
     report = kinematics.clean(to_sequence(swapped))[1]

@@ -162,26 +162,3 @@ def test_skipped_clips_are_printed_and_listed_in_the_card(tmp_path, caplog):
     assert f"{broken}: skipped:" in caplog.text
     assert str(broken) in (tmp_path / "m.card.md").read_text()
     assert load_model(tmp_path / "m.skops").classes == ["big", "small"]
-
-
-def test_old_name_keyed_cache_is_adopted_only_for_the_same_file(tmp_path, monkeypatch):
-    import tennis_coach.pipeline
-    from tennis_coach.classify.training import cached_skeleton
-    from tennis_coach.synth import StrokeParams, render_stroke
-
-    def no_pose_run(path, *args, **kwargs):
-        raise AssertionError(f"pose extraction ran on {path}")
-
-    monkeypatch.setattr(tennis_coach.pipeline, "extract_skeleton", no_pose_run)
-    truth = render_stroke(StrokeParams(duration_s=0.5, size=(320, 240))).truth
-    cache = tmp_path / "cache"
-    ours = tmp_path / "strokes7" / "serve" / "serve1.mp4"
-    other = tmp_path / "elsewhere" / "strokes7" / "serve" / "serve1.mp4"
-    for path in (ours, other):
-        path.parent.mkdir(parents=True)
-        path.write_bytes(path.parent.parent.parent.name.encode())
-    truth.replace(source=str(ours)).save(cache / "strokes7" / "serve" / "serve1.json")
-    assert cached_skeleton(ours, cache).n_frames == truth.n_frames
-    assert pose_cache_path(ours, cache).is_file()
-    with pytest.raises(AssertionError, match="pose extraction ran"):
-        cached_skeleton(other, cache)

@@ -122,6 +122,44 @@ def test_variable_frame_times_survive_a_file_and_resample_onto_a_grid(tmp_path, 
 
 
 
+def _with_world(n_frames: int = 6) -> SkeletonSequence:
+    rng = np.random.default_rng(3)
+    world = rng.uniform(-1, 1, (n_frames, 17, 3))
+    world[2, 9] = np.nan
+    return SkeletonSequence.from_joint_arrays(rng.uniform(0, 500, (n_frames, 17, 2)),
+                                              np.full((n_frames, 17), 0.7), COCO17_JOINTS, 25.0,
+                                              image_size=(640, 480), world_xyz=world)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".csv"])
+def test_3d_joints_survive_our_files_and_keypoint_files_work_without_them(tmp_path, suffix):
+    seq = _with_world()
+    left_hip, right_hip = (seq.joint_names.index(n) for n in ("left_hip", "right_hip"))
+    np.testing.assert_allclose(seq.world_xyz[:, seq.joint_names.index("pelvis")],
+                               (seq.world_xyz[:, left_hip] + seq.world_xyz[:, right_hip]) / 2)
+    back = load_keypoints(seq.save(tmp_path / f"s{suffix}"))
+    np.testing.assert_allclose(back.world_xyz, seq.world_xyz, atol=1e-3)
+    assert np.isnan(back.world_xyz[2, seq.joint_names.index(COCO17_JOINTS[9])]).all()
+    plain = load_keypoints(seq.replace(world_xyz=None).save(tmp_path / f"p{suffix}"))
+    assert plain.world_xyz is None
+
+
+def test_3d_joints_follow_slicing_mirroring_and_swap_repair():
+    from tennis_coach.kinematics import mirror
+
+    seq = _with_world()
+    np.testing.assert_array_equal(seq.slice_frames(1, 4).world_xyz, seq.world_xyz[1:4])
+    mirrored = mirror(seq)
+    left, right = (seq.joint_names.index(n) for n in ("left_wrist", "right_wrist"))
+    np.testing.assert_allclose(mirrored.world_xyz[:, left],
+                               seq.world_xyz[:, right] * np.array([-1.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="world_xyz must have shape"):
+        seq.replace(world_xyz=np.zeros((2, 3, 3)))
+    far = seq.world_xyz.copy()
+    far[0, 0] = 1e6
+    assert np.isnan(seq.replace(world_xyz=far).world_xyz[0, 0]).all()
+
+
 @pytest.mark.parametrize("content, suffix", [
     ("{not json", ".json"),
     ('{"hello": 1}', ".json"),

@@ -70,6 +70,8 @@ STROKE_FAMILIES = {
     "forehand": "forehand", "backhand": "backhand", "b_slice": "backhand",
     "f_volley": "volley", "b_volley": "volley", "serve": "serve", "smash": "smash",
 }
+# 2: the skeletons keep BlazePose's 3D world landmarks (entries of format 1 lack them: not read)
+POSE_CACHE_FORMAT = 2
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "pandas", "scikit-learn", "pyswarms",
                   "skops", "mediapipe")
 
@@ -153,11 +155,13 @@ def block_groups(labels: np.ndarray, clip_numbers: np.ndarray, n_blocks: int = 5
 
 
 def pose_cache_path(path: Path, cache_dir: Path, options: Any = None) -> Path:
-    """`<cache_dir>/pose/<sha1 of the clip's bytes>-<sha1 of the pose options>.json`."""
+    """`<cache_dir>/pose/<sha1 of the clip's bytes>-<sha1 of the pose options and
+    POSE_CACHE_FORMAT>.json`."""
     from tennis_coach.pipeline import PoseOptions
 
     content = hashlib.sha1(path.read_bytes()).hexdigest()
-    settings = json.dumps(asdict(options or PoseOptions()), sort_keys=True, default=str)
+    settings = json.dumps({**asdict(options or PoseOptions()), "format": POSE_CACHE_FORMAT},
+                          sort_keys=True, default=str)
     return cache_dir / "pose" / f"{content}-{hashlib.sha1(settings.encode()).hexdigest()[:12]}.json"
 
 
@@ -166,9 +170,6 @@ def cached_skeleton(path: Path, cache_dir: Path) -> SkeletonSequence:
     if path.suffix.lower() in KEYPOINT_SUFFIXES:
         return load_keypoints(path)
     cache = pose_cache_path(path, cache_dir)
-    legacy = _legacy_cache(path, cache_dir)
-    if legacy is not None and not cache.exists():
-        write_atomic(cache, legacy.read_bytes())
     if cache.exists():
         return load_keypoints(cache)
     from tennis_coach.pipeline import extract_skeleton
@@ -176,19 +177,6 @@ def cached_skeleton(path: Path, cache_dir: Path) -> SkeletonSequence:
     skeleton = extract_skeleton(path).skeleton
     skeleton.save(cache)
     return skeleton
-
-
-def _legacy_cache(path: Path, cache_dir: Path) -> Path | None:
-    """An entry of the name-keyed cache of tennis-coach 0.1.0
-    (`<cache_dir>/<dataset>/<class>/<stem>.json`), if it was made from this very file."""
-    legacy = cache_dir / path.parents[1].name / path.parent.name / f"{path.stem}.json"
-    if not (legacy.is_file() and legacy.stat().st_mtime >= path.stat().st_mtime):
-        return None
-    try:
-        source = json.loads(legacy.read_text()).get("source", "")
-    except (OSError, ValueError, AttributeError):
-        return None
-    return legacy if source and Path(source).resolve() == path.resolve() else None
 
 
 def load_skeletons(dataset: StrokeDataset, cache_dir: Path, progress: bool = True

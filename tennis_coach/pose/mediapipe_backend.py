@@ -51,9 +51,11 @@ def _import_mediapipe():
 
 @dataclass(frozen=True)
 class Landmarks:
-    """BlazePose output for one image: (33, 3) x, y in full-frame pixels, visibility."""
+    """BlazePose output for one image: (33, 3) x, y in full-frame pixels, visibility; and the
+    world landmarks, (33, 3) metres from the hips' midpoint (None when the graph gives none)."""
 
     points: np.ndarray
+    world_xyz: np.ndarray | None = None
 
 
 class BlazePose:
@@ -87,7 +89,9 @@ class BlazePose:
         h, w = part.shape[:2]
         points = np.array([[lm.x * w + x0, lm.y * h + y0, lm.visibility]
                            for lm in result.pose_landmarks.landmark])
-        return Landmarks(points)
+        world = getattr(result, "pose_world_landmarks", None)
+        return Landmarks(points, None if world is None else np.array(
+            [[lm.x, lm.y, lm.z] for lm in world.landmark]))
 
     def restart(self) -> None:
         """Forget the frames seen so far (tracking, smoothing), as a newly loaded model would."""

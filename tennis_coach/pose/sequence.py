@@ -5,6 +5,11 @@ gives no image size) and a confidence in [0, 1], for T frames and the J joints o
 `tennis_coach.pose.skeleton.CANONICAL_JOINTS`. A joint a source does not have, or did not see in
 a frame, is NaN in x and y and 0 in confidence. Every reader maps its source onto the canonical
 joints, so later stages never depend on which pose tool produced the data.
+
+`world_xyz`, shape (T, J, 3) or None, holds the pose model's 3D estimate of the same joints when it
+gives one (BlazePose's world landmarks: metres, origin between the hips, x to the image's right,
+y down, z away from the camera); sources without it leave it None, and every stage works without
+it.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variabl
 MAX_FRAME = 1e9  # frame numbers read from files
 MAX_IMAGE_SIDE_PX = 100_000
 MAX_ABS_COORDINATE = 1e6  # positions beyond this (pixels or normalised) are treated as missing
+MAX_WORLD_M = 100.0  # 3D joint positions farther than this from the hips are treated as missing
 # What malformed content raises while a reader parses it (turned into one InputError).
 PARSE_ERRORS = (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError)
 
@@ -61,6 +67,7 @@ class SkeletonSequence:
     joint_names: tuple[str, ...] = field(default=CANONICAL_JOINTS)
     cleaned: bool = False
     timestamps_s: np.ndarray | None = None  # (T,) container times; None = frame_index / fps
+    world_xyz: np.ndarray | None = None  # (T, J, 3) metres, hip-centred; None = not estimated
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points, dtype=float)
@@ -78,9 +85,16 @@ class SkeletonSequence:
         if frame_index.shape != (len(points),):
             raise ValueError("frame_index must have one entry per frame")
         points = _sanitised(points)  # before deriving neck and pelvis from absurd values
+        world = None if self.world_xyz is None else np.asarray(self.world_xyz, dtype=float)
+        if world is not None and world.shape != points.shape[:2] + (3,):
+            raise ValueError(f"world_xyz must have shape {points.shape[:2] + (3,)}, "
+                             f"got {world.shape}")
+        world = None if world is None else _sanitised_world(world)
         if names != CANONICAL_JOINTS:
             points = to_canonical(points, names)
+            world = None if world is None else canonical_world(world, names)
         object.__setattr__(self, "points", points)
+        object.__setattr__(self, "world_xyz", world)
         object.__setattr__(self, "joint_names", CANONICAL_JOINTS)
         object.__setattr__(self, "frame_index", frame_index)
         object.__setattr__(self, "cleaned", bool(self.cleaned))
@@ -127,8 +141,10 @@ class SkeletonSequence:
         times = self.time_s
         grid = np.arange(times[0], times[-1] + 0.5 / self.fps, 1.0 / self.fps)
         nearest = _nearest(times, grid)
+        world = None if self.world_xyz is None else self.world_xyz[nearest]
         return self.replace(points=self.resampled_points(grid),
-                            frame_index=self.frame_index[nearest], timestamps_s=grid)
+                            frame_index=self.frame_index[nearest], timestamps_s=grid,
+                            world_xyz=world)
 
     def resampled_points(self, times_s: np.ndarray) -> np.ndarray:
         """(len(times_s), J, 3): positions interpolated linearly in time, confidences of the
@@ -165,15 +181,17 @@ class SkeletonSequence:
     def replace(self, **changes: Any) -> "SkeletonSequence":
         values = {name: getattr(self, name) for name in
                   ("points", "fps", "image_size", "frame_index", "source", "cleaned",
-                   "timestamps_s")}
+                   "timestamps_s", "world_xyz")}
         values.update(changes)
         return SkeletonSequence(**values)
 
     def slice_frames(self, start: int, stop: int) -> "SkeletonSequence":
         """Frames [start, stop) by position in this sequence."""
         times = None if self.timestamps_s is None else self.timestamps_s[start:stop]
+        world = None if self.world_xyz is None else self.world_xyz[start:stop]
         return self.replace(points=self.points[start:stop],
-                            frame_index=self.frame_index[start:stop], timestamps_s=times)
+                            frame_index=self.frame_index[start:stop], timestamps_s=times,
+                            world_xyz=world)
 
     # ----- constructors --------------------------------------------------------------------------
     @classmethod
@@ -255,13 +273,18 @@ class SkeletonSequence:
 
     # ----- our own files -------------------------------------------------------------------------
     def to_dataframe(self) -> pd.DataFrame:
-        """One row per frame: frame, time_s, <joint>_x, <joint>_y, <joint>_conf, then cleaned."""
+        """One row per frame: frame, time_s, <joint>_x, <joint>_y, <joint>_conf, cleaned, then
+        (with `world_xyz`) <joint>_world_x_m, _world_y_m, _world_z_m."""
         columns: dict[str, np.ndarray] = {"frame": self.frame_index, "time_s": self.time_s}
         for j, name in enumerate(self.joint_names):
             columns[f"{name}_x"] = self.points[:, j, 0]
             columns[f"{name}_y"] = self.points[:, j, 1]
             columns[f"{name}_conf"] = self.points[:, j, 2]
         columns["cleaned"] = np.full(self.n_frames, int(self.cleaned))
+        if self.world_xyz is not None:
+            for j, name in enumerate(self.joint_names):
+                for axis, letter in enumerate("xyz"):
+                    columns[f"{name}_world_{letter}_m"] = self.world_xyz[:, j, axis]
         return pd.DataFrame(columns)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -274,6 +297,8 @@ class SkeletonSequence:
             **({} if self.timestamps_s is None
                else {"time_s": np.round(self.timestamps_s, 6).tolist()}),
             "points": pts.tolist(),
+            **({} if self.world_xyz is None else {"world_xyz": np.where(
+                np.isfinite(self.world_xyz), np.round(self.world_xyz, 4), None).tolist()}),
         }
 
     def save(self, path: str | Path) -> Path:
@@ -302,14 +327,21 @@ class SkeletonSequence:
             times = data.get("time_s")
             if times is not None:
                 times = np.array(times, dtype=float)
+            world = data.get("world_xyz")
+            if world is not None:
+                world = np.array(world, dtype=float)
+                if world.shape != points.shape:
+                    raise ValueError(f"'world_xyz' must be frames x joints x 3 = "
+                                     f"{len(frames)} x {len(names)} x 3")
             return cls(points=points, fps=file_fps(data["fps"]),
                        image_size=image_size_of(data.get("image_size")), frame_index=frames,
                        source=str(data.get("source", path)), joint_names=tuple(names),
-                       cleaned=cleaned, timestamps_s=times)
+                       cleaned=cleaned, timestamps_s=times, world_xyz=world)
 
     @classmethod
     def from_csv(cls, path: str | Path, fps: float | None = None) -> "SkeletonSequence":
-        """Our CSV (frame, time_s, <joint>_x/_y/_conf); fps from the time column unless given."""
+        """Our CSV (frame, time_s, <joint>_x/_y/_conf, optional <joint>_world_x_m/_y_m/_z_m); fps
+        from the time column unless given."""
         table = _read_csv(path)
         names = tuple(c[:-5] for c in table.columns if c.endswith("_conf"))
         with _reading(path, "malformed tennis_coach keypoint CSV"):
@@ -324,9 +356,13 @@ class SkeletonSequence:
             if not given:
                 fps = _fps_from_times(times, frames)
             regular = given or np.allclose(times, frames / fps, atol=1e-3)
+            world = None
+            if all(f"{n}_world_{a}_m" in table for n in names for a in "xyz"):
+                world = np.stack([table[[f"{n}_world_{a}_m" for a in "xyz"]].to_numpy(float)
+                                  for n in names], axis=1)
             return cls(points=points, fps=fps, frame_index=frames, source=str(path),
                        joint_names=names, cleaned=cleaned == {1},
-                       timestamps_s=None if regular else times)
+                       timestamps_s=None if regular else times, world_xyz=world)
 
 
 def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
@@ -338,6 +374,27 @@ def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
             out[:, JOINT_INDEX[name]] = points[:, k]
     derived = [name for name in DERIVED_JOINTS if name not in names]
     return add_derived_joints(out, derived) if derived else out
+
+
+def canonical_world(world: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(T, K, 3) 3D positions of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS` (neck
+    and pelvis the midpoints of shoulders and hips when absent)."""
+    out = np.full((world.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
+    for k, name in enumerate(names):
+        if name in JOINT_INDEX:
+            out[:, JOINT_INDEX[name]] = world[:, k]
+    return add_derived_world_joints(out, [n for n in DERIVED_JOINTS if n not in names])
+
+
+def add_derived_world_joints(world: np.ndarray,
+                             joints: tuple[str, ...] | list[str] = DERIVED_JOINTS) -> np.ndarray:
+    """Fill `neck` and `pelvis` of 3D positions as the midpoints of shoulders and hips."""
+    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
+                            ("pelvis", ("left_hip", "right_hip"))):
+        if derived in joints:
+            ia, ib = JOINT_INDEX[a], JOINT_INDEX[b]
+            world[:, JOINT_INDEX[derived]] = (world[:, ia] + world[:, ib]) / 2
+    return world
 
 
 def add_derived_joints(points: np.ndarray,
@@ -455,6 +512,16 @@ def _sanitised(points: np.ndarray) -> np.ndarray:
     points[missing, :2] = np.nan
     points[..., 2] = np.where(missing, 0.0, np.clip(np.nan_to_num(conf, nan=0.0), 0.0, 1.0))
     return points
+
+
+def _sanitised_world(world: np.ndarray) -> np.ndarray:
+    """3D joints with a non-finite or absurd (beyond `MAX_WORLD_M`) coordinate become NaN."""
+    missing = ~(np.abs(world) <= MAX_WORLD_M).all(axis=-1)
+    if not missing.any():
+        return world
+    world = world.copy()
+    world[missing] = np.nan
+    return world
 
 
 def _scale(xy: np.ndarray, image_size: tuple[int, int] | None) -> np.ndarray:
