@@ -260,8 +260,9 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
+    world_xyz = np.array(world)
     skeleton, vfr = _to_sequence(raw, np.array(times), np.array(indices), info, str(path),
-                                 np.array(world))
+                                 world_xyz if np.isfinite(world_xyz).any() else None)
     if not skeleton.detected().any():
         raise InputError(path, "no person detected in any frame")
     boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))

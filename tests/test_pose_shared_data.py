@@ -18,6 +18,12 @@ def test_detects_the_player_on_a_strokes7_clip(shared_data):
     run = extract_skeleton(shared_data / "strokes7" / "serve" / "serve3.mp4")
     assert run.n_frames == 60 and run.detection_rate > 0.95
     assert run.skeleton.image_size == (852, 480)
+    # BlazePose's 3D world landmarks come along: metres from the hips, a torso of 0.4-0.7 m
+    world = run.skeleton.world_xyz
+    assert world.shape == run.skeleton.points.shape
+    neck, pelvis = (run.skeleton.joint_names.index(n) for n in ("neck", "pelvis"))
+    assert 0.4 < np.nanmedian(np.linalg.norm(world[:, neck] - world[:, pelvis], axis=1)) < 0.7
+    assert np.nanmax(np.abs(world[:, pelvis])) < 0.05
 
 
 def test_agrees_with_the_shipped_mediapipe_keypoints(shared_data):
