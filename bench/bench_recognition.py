@@ -2,6 +2,7 @@
 
     python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
     python bench/bench_recognition.py cv --world  # the same with the 3D channels in the features
+    python bench/bench_recognition.py cv --movenet-per-class 16  # also trained on MoveNet shots
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
@@ -76,21 +77,30 @@ def scores(truth: np.ndarray, predicted: list) -> dict:
             "recall": recall}
 
 
-def cmd_cv() -> dict:
-    """Each block: a stroke model trained as `tennis-coach train` does on the other blocks, and
-    a hand model trained without the block's clips; the block's clips through analyze's path
-    with both."""
+def cmd_cv(movenet_per_class: int = 0) -> dict:
+    """Each block: a stroke model trained as `tennis-coach train` does on the other blocks (and,
+    with `movenet_per_class`, on that many keypoints_movenet shots of each class strokes7 shares,
+    drawn per block, spread over the training blocks), and a hand model trained without the
+    block's clips; the block's clips through analyze's path with both."""
     skeletons, labels, groups, paths = strokes7()
     X = pair_matrix(skeletons, OPTIONS.feature_config,
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
     n = len(labels)
     user, window, confidence, counts = [None] * n, [None] * n, [0.0] * n, [0] * n
     hand_labels, hand_X = _hand_training_set()
+    extra_X, extra_labels = _movenet_shots() if movenet_per_class else (X[:0], labels[:0])
+    rng = np.random.default_rng(0)
     for block in np.unique(groups):
         train = groups != block
         hands = _hand_model_without(hand_labels, hand_X, f"strokes7 clips {4 * block + 1}-"
                                                          f"{4 * block + 4}")
-        estimator = OPTIONS.estimator().fit(X[train], labels[train], groups=groups[train])
+        extra = np.concatenate([rng.choice(np.flatnonzero(extra_labels == c), movenet_per_class,
+                                           replace=False) for c in np.unique(extra_labels)]
+                               ).astype(int) if movenet_per_class else np.zeros(0, int)
+        extra_groups = rng.choice(np.unique(groups[train]), len(extra))
+        estimator = OPTIONS.estimator().fit(np.concatenate([X[train], extra_X[extra]]),
+                                            np.concatenate([labels[train], extra_labels[extra]]),
+                                            groups=np.concatenate([groups[train], extra_groups]))
         model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
         for i in np.flatnonzero(~train):
             user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model, hands)
@@ -128,6 +138,19 @@ def cmd_cv() -> dict:
           f"{out['several_strokes']}; median top probability right "
           f"{out['median_top_probability']['right']} vs wrong {out['median_top_probability']['wrong']}")
     return out
+
+
+def _movenet_shots() -> tuple[np.ndarray, np.ndarray]:
+    """Mirror-pair features and labels of keypoints_movenet's forehand, backhand and serve
+    shots (contact at the wrist's peak speed, as in training)."""
+    from tennis_coach.classify.training import match_shots
+    from tennis_coach.pose.sequence import load_keypoints
+
+    shots = match_shots(require_shared_data() / "keypoints_movenet")
+    keep = np.isin(shots.labels, ["forehand", "backhand", "serve"])
+    paths = [path for path, kept in zip(shots.paths, keep) if kept]
+    return pair_matrix([load_keypoints(p) for p in paths], OPTIONS.feature_config), \
+        shots.labels[keep]
 
 
 def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: int = 10
@@ -406,13 +429,19 @@ def main() -> None:
     parser.add_argument("--world", action="store_true",
                         help="cv: the stroke model also reads the 3D channels "
                              "(FeatureConfig.world)")
+    parser.add_argument("--movenet-per-class", type=int, default=0, metavar="N",
+                        help="cv: also train on N keypoints_movenet shots per shared class")
     args = parser.parse_args()
-    if args.world and args.what != "cv":
-        parser.error("--world goes with cv")
+    if (args.world or args.movenet_per_class) and args.what != "cv":
+        parser.error("--world and --movenet-per-class go with cv")
     if args.world:
         global OPTIONS
         OPTIONS = TrainingOptions(feature_config=FeatureConfig(world=True))
         args.what += "_world"
+    if args.movenet_per_class:
+        result = cmd_cv(args.movenet_per_class)
+        save_results(f"recognition_cv_movenet_{args.movenet_per_class}", result)
+        return
     result = {"cv": cmd_cv, "cv_world": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
               "labels": cmd_labels, "hands": cmd_hands,
               "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}[args.what]()

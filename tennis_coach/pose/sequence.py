@@ -383,18 +383,11 @@ def canonical_world(world: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     for k, name in enumerate(names):
         if name in JOINT_INDEX:
             out[:, JOINT_INDEX[name]] = world[:, k]
-    return add_derived_world_joints(out, [n for n in DERIVED_JOINTS if n not in names])
-
-
-def add_derived_world_joints(world: np.ndarray,
-                             joints: tuple[str, ...] | list[str] = DERIVED_JOINTS) -> np.ndarray:
-    """Fill `neck` and `pelvis` of 3D positions as the midpoints of shoulders and hips."""
     for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
                             ("pelvis", ("left_hip", "right_hip"))):
-        if derived in joints:
-            ia, ib = JOINT_INDEX[a], JOINT_INDEX[b]
-            world[:, JOINT_INDEX[derived]] = (world[:, ia] + world[:, ib]) / 2
-    return world
+        if derived not in names:
+            out[:, JOINT_INDEX[derived]] = (out[:, JOINT_INDEX[a]] + out[:, JOINT_INDEX[b]]) / 2
+    return out
 
 
 def add_derived_joints(points: np.ndarray,
