@@ -434,18 +434,17 @@ def main() -> None:
     args = parser.parse_args()
     if (args.world or args.movenet_per_class) and args.what != "cv":
         parser.error("--world and --movenet-per-class go with cv")
+    name = args.what.replace("-", "_")
     if args.world:
         global OPTIONS
         OPTIONS = TrainingOptions(feature_config=FeatureConfig(world=True))
-        args.what += "_world"
+        name += "_world"
     if args.movenet_per_class:
-        result = cmd_cv(args.movenet_per_class)
-        save_results(f"recognition_cv_movenet_{args.movenet_per_class}", result)
-        return
-    result = {"cv": cmd_cv, "cv_world": cmd_cv, "segment": cmd_segment, "grid": cmd_grid,
-              "labels": cmd_labels, "hands": cmd_hands,
-              "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}[args.what]()
-    save_results(f"recognition_{args.what.replace('-', '_')}", result)
+        name += f"_movenet_{args.movenet_per_class}"
+    commands = {"cv": lambda: cmd_cv(args.movenet_per_class), "segment": cmd_segment,
+                "grid": cmd_grid, "labels": cmd_labels, "hands": cmd_hands,
+                "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}
+    save_results(f"recognition_{name}", commands[args.what]())
 
 
 if __name__ == "__main__":
