@@ -244,10 +244,10 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                     crop = tracker.update(box, resize=False)
                 boxes.append(box if box else (np.nan,) * 4)
             found = pose.process(frame.image, crop)
-            if found is None and crop is not None:
+            used_crop.append(found is not None and crop is not None)
+            if found is None and crop is not None:  # the whole frame (not counted as the crop's)
                 found = pose.process(frame.image)
                 tracker.update(None)
-            used_crop.append(found is not None and crop is not None)
             points = found.points if found else np.full((33, 3), np.nan)
             joints = landmark_joints(points) if found else None
             landmarks.append(points)

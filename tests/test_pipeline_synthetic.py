@@ -67,6 +67,20 @@ def test_region_growing_runs_on_every_nth_frame_and_the_crop_follows_the_skeleto
     assert moved[0] <= 500 and moved[2] >= 600  # the player left the crop: it follows
 
 
+def test_a_pose_found_only_on_the_whole_frame_is_not_counted_as_the_crops(rendered,
+                                                                          monkeypatch):
+    import tennis_coach.pipeline
+    from tennis_coach.pose.mediapipe_backend import BlazePose
+
+    class NothingInCrops(BlazePose):
+        def process(self, image, crop=None):
+            return None if crop is not None else super().process(image)
+
+    monkeypatch.setattr(tennis_coach.pipeline, "pose_model", lambda conf: NothingInCrops(conf))
+    run = extract_skeleton(rendered[1]["video"], PoseOptions(end_frame=20))
+    assert run.detection_rate > 0.9 and not run.used_crop.any()
+
+
 def test_region_growing_mask_matches_the_true_mask(rendered):
     clip, _ = rendered
     grower = RegionGrower()
