@@ -9,6 +9,7 @@
     python bench/bench_recognition.py hands     # hand model: leave-one-group-out, through analyze
     python bench/bench_recognition.py label-files  # the hand and contact models' training CSVs
     python bench/bench_recognition.py slow-motion  # ball-fall factor on every clip; counts with auto
+    python bench/bench_recognition.py unseen    # shipped vs 3D-channel model on THETIS and serves
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -137,6 +138,46 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
     print(f"  no stroke found in {out['no_stroke_found']} clips, several in "
           f"{out['several_strokes']}; median top probability right "
           f"{out['median_top_probability']['right']} vs wrong {out['median_top_probability']['wrong']}")
+    return out
+
+
+THETIS_CLASSES = {"backhand": "backhand", "foreopen": "forehand", "serkick": "serve"}
+
+
+def cmd_unseen() -> dict:
+    """The shipped model against one trained the same way on all of strokes7 with the 3D
+    channels, through `analyze`, on footage of other kinds: the THETIS clips (class from the
+    file name) and the serves; the most confident stroke counts."""
+    import tennis_coach
+    from tennis_coach.classify.training import load_model, pose_cache_path
+
+    config = FeatureConfig(world=True)
+    skeletons, labels, groups, _ = strokes7()
+    X = pair_matrix(skeletons, config, contacts=stroke_contacts(skeletons, config))
+    estimator = TrainingOptions(feature_config=config).estimator().fit(X, labels, groups=groups)
+    models = {"shipped": load_model(), "with_3d": StrokeModel(estimator, config, {"name": "3d"})}
+    data = require_shared_data()
+    clips = [c for c in sorted((data / "thetis_clips").iterdir())
+             if c.suffix in (".mp4", ".avi")] + sorted((data / "serves").glob("*.mp4"))
+    rows = []
+    for clip in clips:
+        cached_skeleton(clip, CACHE)
+        truth = next((t for key, t in THETIS_CLASSES.items() if key in clip.stem), "serve")
+        row = {"clip": clip.name, "true": truth}
+        for name, model in models.items():
+            result = tennis_coach.analyze(pose_cache_path(clip, CACHE), model, correction=None)
+            best = max(result.strokes, key=lambda s: s.probability, default=None)
+            row[name] = best.label if best else "none"
+        rows.append(row)
+        print(f"  {clip.name}: {truth}; shipped {row['shipped']}, with 3D {row['with_3d']}",
+              flush=True)
+    out: dict = {"clips": rows}
+    for name in models:
+        out[name] = {"classes": sum(r[name] == r["true"] for r in rows),
+                     "families": sum(STROKE_FAMILIES.get(r[name]) == STROKE_FAMILIES[r["true"]]
+                                     for r in rows), "of": len(rows)}
+        print(f"  {name}: {out[name]['classes']} of {len(rows)} classes, "
+              f"{out[name]['families']} families")
     return out
 
 
@@ -425,7 +466,7 @@ def cmd_hands() -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands",
-                                         "label-files", "slow-motion"])
+                                         "label-files", "slow-motion", "unseen"])
     parser.add_argument("--world", action="store_true",
                         help="cv: the stroke model also reads the 3D channels "
                              "(FeatureConfig.world)")
@@ -443,7 +484,8 @@ def main() -> None:
         name += f"_movenet_{args.movenet_per_class}"
     commands = {"cv": lambda: cmd_cv(args.movenet_per_class), "segment": cmd_segment,
                 "grid": cmd_grid, "labels": cmd_labels, "hands": cmd_hands,
-                "label-files": cmd_label_files, "slow-motion": cmd_slow_motion}
+                "label-files": cmd_label_files, "slow-motion": cmd_slow_motion,
+                "unseen": cmd_unseen}
     save_results(f"recognition_{name}", commands[args.what]())
 
 
