@@ -27,6 +27,9 @@ moved (a speed-weighted histogram of 8 directions), its peak and mean speed and 
 ranges, its position and direction of motion at peak speed; and the 10/50/90 % quantiles of the
 wrist distance. Only the nose and the 12 body joints are used, which COCO, MoveNet and BlazePose
 all provide. Values that stay unknown (a joint never seen) are 0, the pelvis.
+With `FeatureConfig(world=True)` the vector also holds 3D channels from the pose model's world
+landmarks (`world_channels`, in the hips' frame, so independent of the camera's place), sampled and
+summarised the same way; the shipped models do not use them (docs/classify.md).
 
 `mirror_pair` gives the features of a stroke and of its mirror image, both read as right-handed;
 the classifier is trained on both and averages its probabilities over both

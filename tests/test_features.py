@@ -135,15 +135,13 @@ def test_3d_channels_do_not_depend_on_where_the_camera_stands():
     from tennis_coach.features import FeatureConfig
 
     config = FeatureConfig(world=True)
-    assert stroke_features(with_world(stroke()), "right", config=config).shape == \
-        (len(feature_names(config)),)
-    front = stroke_features(with_world(stroke()), "right", config=config)[-len(
-        feature_names(config)) + len(feature_names()):]
-    turned = stroke_features(with_world(stroke(), 50.0), "right", config=config)[-len(
-        feature_names(config)) + len(feature_names()):]
-    np.testing.assert_allclose(turned, front, atol=1e-6)
+    first_3d = len(feature_names())  # the 3D values follow the 2D ones
+    front = stroke_features(with_world(stroke()), "right", config=config)
+    assert front.shape == (len(feature_names(config)),)
+    turned = stroke_features(with_world(stroke(), 50.0), "right", config=config)
+    np.testing.assert_allclose(turned[first_3d:], front[first_3d:], atol=1e-6)
     left_handed = stroke_features(mirror(with_world(stroke())), "left", config=config)
-    np.testing.assert_allclose(left_handed[len(feature_names()):], front, atol=1e-6)
+    np.testing.assert_allclose(left_handed[first_3d:], front[first_3d:], atol=1e-6)
 
 
 def test_3d_channels_without_3d_joints_are_one_clear_error():
