@@ -30,6 +30,7 @@ from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.video import iter_frames, prefetch, probe
 
 KEYPOINT_SUFFIXES = {".json", ".csv"}
+CROP_HIP_TOLERANCE = 0.25  # hips this far outside the crop (x its side): not the player's pose
 PRIME_FRAMES = 15  # frames read ahead to start the background model
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
@@ -243,11 +244,16 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                     box = joints_box(joints)
                     crop = tracker.update(box, resize=False)
                 boxes.append(box if box else (np.nan,) * 4)
+            whole = (0, 0, frame.image.shape[1], frame.image.shape[0])
             found = pose.process(frame.image, crop)
+            if found is not None and not hips_in_crop(found.points, crop or whole):
+                found = None  # a body larger than the crop, made up around part of the player
             used_crop.append(found is not None and crop is not None)
             if found is None and crop is not None:  # the whole frame (not counted as the crop's)
                 found = pose.process(frame.image)
                 tracker.update(None)
+                if found is not None and not hips_in_crop(found.points, whole):
+                    found = None
             points = found.points if found else np.full((33, 3), np.nan)
             joints = landmark_joints(points) if found else None
             landmarks.append(points)
@@ -268,6 +274,17 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
     boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
     return PoseRun(skeleton, boxes_px, np.array(used_crop), np.array(fg_ms), len(raw),
                    elapsed, vfr)
+
+
+def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],
+                 tolerance: float = CROP_HIP_TOLERANCE) -> bool:
+    """Whether BlazePose's hips (33 landmarks, full-frame pixels) lie in the crop it ran on,
+    widened by `tolerance` x its side: on a crop showing part of the player it can return a
+    whole body around that part, far larger than the crop."""
+    hips = (landmarks[23, :2] + landmarks[24, :2]) / 2
+    x0, y0, x1, y1 = crop
+    pad = tolerance * max(x1 - x0, y1 - y0)
+    return bool(x0 - pad <= hips[0] <= x1 + pad and y0 - pad <= hips[1] <= y1 + pad)
 
 
 def joints_box(joints: dict[str, np.ndarray]) -> tuple[float, float, float, float] | None:

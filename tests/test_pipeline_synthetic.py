@@ -67,6 +67,21 @@ def test_region_growing_runs_on_every_nth_frame_and_the_crop_follows_the_skeleto
     assert moved[0] <= 500 and moved[2] >= 600  # the player left the crop: it follows
 
 
+def test_a_pose_whose_hips_lie_outside_its_crop_is_not_the_players():
+    """On a crop showing part of the player, BlazePose can return a whole body around it, far
+    larger than the crop (strokes7 b_slice12: hips 150 px above a 190 px crop)."""
+    from tennis_coach.pipeline import hips_in_crop
+
+    landmarks = np.zeros((33, 3))
+    landmarks[[23, 24], :2] = [[450, 300], [470, 300]]
+    crop = (380, 212, 570, 401)
+    assert hips_in_crop(landmarks, crop)
+    landmarks[[23, 24], 1] = 109  # the pelvis in the stands
+    assert not hips_in_crop(landmarks, crop)
+    landmarks[[23, 24], 1] = 212 - 20  # just past the edge: the player moving out of it
+    assert hips_in_crop(landmarks, crop)
+
+
 def test_a_pose_found_only_on_the_whole_frame_is_not_counted_as_the_crops(rendered,
                                                                           monkeypatch):
     import tennis_coach.pipeline

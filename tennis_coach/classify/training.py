@@ -70,8 +70,9 @@ STROKE_FAMILIES = {
     "forehand": "forehand", "backhand": "backhand", "b_slice": "backhand",
     "f_volley": "volley", "b_volley": "volley", "serve": "serve", "smash": "smash",
 }
-# 2: the skeletons keep BlazePose's 3D world landmarks (entries of format 1 lack them: not read)
-POSE_CACHE_FORMAT = 2
+# 2: the skeletons keep BlazePose's 3D world landmarks (entries of format 1 lack them: not read);
+# 3: a pose whose hips lie outside the crop it ran on is dropped (`pipeline.hips_in_crop`)
+POSE_CACHE_FORMAT = 3
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "pandas", "scikit-learn", "pyswarms",
                   "skops", "mediapipe")
 
