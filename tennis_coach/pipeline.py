@@ -281,7 +281,8 @@ def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],
     """Whether BlazePose's hips (33 landmarks, full-frame pixels) lie in the crop it ran on,
     widened by `tolerance` x its side: on a crop showing part of the player it can return a
     whole body around that part, far larger than the crop."""
-    hips = (landmarks[23, :2] + landmarks[24, :2]) / 2
+    hips = landmarks[[BLAZEPOSE_LANDMARKS.index("left_hip"),
+                      BLAZEPOSE_LANDMARKS.index("right_hip")], :2].mean(axis=0)
     x0, y0, x1, y1 = crop
     pad = tolerance * max(x1 - x0, y1 - y0)
     return bool(x0 - pad <= hips[0] <= x1 + pad and y0 - pad <= hips[1] <= y1 + pad)
