@@ -70,12 +70,26 @@ def analyze_path(skeleton, model: StrokeModel, hands=None) -> tuple[str | None, 
 
 
 def scores(truth: np.ndarray, predicted: list) -> dict:
+    """Accuracy (7 classes, 5 families) with their bootstrap 95 % intervals, per-class recall."""
     predicted = np.array([p if p is not None else "none" for p in predicted])
     family = np.vectorize(STROKE_FAMILIES.get)
+    right = predicted == truth
+    family_right = family(predicted, "none") == family(truth)
     recall = {c: round(float((predicted[truth == c] == c).mean()), 3) for c in np.unique(truth)}
-    return {"accuracy": round(float((predicted == truth).mean()), 3),
-            "family_accuracy": round(float((family(predicted, "none") == family(truth)).mean()), 3),
+    return {"accuracy": round(float(right.mean()), 3),
+            "accuracy_interval_95": bootstrap_interval(right),
+            "family_accuracy": round(float(family_right.mean()), 3),
+            "family_accuracy_interval_95": bootstrap_interval(family_right),
             "recall": recall}
+
+
+def bootstrap_interval(right: np.ndarray, statistic=np.mean, *more: np.ndarray,
+                       resamples: int = 2_000) -> list[float]:
+    """2.5th and 97.5th percentiles of `statistic(right, *more)` over clips drawn with
+    replacement: how far the figure moves with which clips happened to be filmed."""
+    draws = np.random.default_rng(0).integers(0, len(right), (resamples, len(right)))
+    values = [statistic(right[d], *(m[d] for m in more)) for d in draws]
+    return [round(float(q), 3) for q in np.percentile(values, [2.5, 97.5])]
 
 
 def cmd_cv(movenet_per_class: int = 0) -> dict:
@@ -117,6 +131,8 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
                                      "wrong": round(float(np.median(conf[~right & found])), 3)}
     out["expected_calibration_error"] = round(expected_calibration_error(conf[found],
                                                                          right[found]), 3)
+    out["expected_calibration_error_interval_95"] = bootstrap_interval(
+        conf[found], expected_calibration_error, right[found])
     out["uncertain"] = {"share": round(float((conf[found] < UNCERTAIN_BELOW).mean()), 3),
                         "accuracy_when_sure": round(float(right[found & (conf >= UNCERTAIN_BELOW)]
                                                           .mean()), 3)}
@@ -130,9 +146,11 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
                                                           name="predicted")).to_dict()
     for name in ("analyze_path", "true_window"):
         s = out[name]
-        print(f"  {name}: 7 classes {s['accuracy']:.3f}, 5 families {s['family_accuracy']:.3f}; "
+        print(f"  {name}: 7 classes {s['accuracy']:.3f} {s['accuracy_interval_95']}, 5 families "
+              f"{s['family_accuracy']:.3f} {s['family_accuracy_interval_95']} (95 % bootstrap); "
               "recall " + ", ".join(f"{c} {r:.2f}" for c, r in s["recall"].items()))
-    print(f"  expected calibration error {out['expected_calibration_error']}; "
+    print(f"  expected calibration error {out['expected_calibration_error']} "
+          f"{out['expected_calibration_error_interval_95']}; "
           f"{out['uncertain']['share']:.0%} marked uncertain (top probability under "
           f"{UNCERTAIN_BELOW}), accuracy of the others {out['uncertain']['accuracy_when_sure']:.3f}")
     print(f"  no stroke found in {out['no_stroke_found']} clips, several in "

@@ -1,4 +1,4 @@
-"""The default stroke classifier: PSOSVC + extra trees, calibrated by a temperature."""
+"""The default stroke classifier: PSOSVC + extra trees (+ a 1D-CNN), calibrated by a temperature."""
 
 from __future__ import annotations
 
@@ -58,3 +58,14 @@ def test_same_seed_same_model_and_sklearn_api():
     assert small().get_params()["n_trees"] == 20
     with pytest.raises(ValueError):
         small().fit(X[:, 0], y)  # not mirror pairs
+
+
+def test_cnn_member_joins_the_vote():
+    pytest.importorskip("torch", reason="training the CNN member needs torch (the dev extra)")
+    X, y, groups = pairs()
+    model = StrokeEnsemble(n_particles=2, n_iterations=2, n_trees=20, cnn_window=(3, 2),
+                           random_state=0).fit(X, y, groups=groups)
+    assert len(model.members_) == 3
+    assert type(model.members_[2].estimator_).__name__ == "SequenceCNNClassifier"
+    assert (model.predict(X) == y).mean() > 0.9
+    np.testing.assert_allclose(model.predict_proba(X).sum(axis=1), 1.0)

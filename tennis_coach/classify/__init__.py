@@ -1,7 +1,10 @@
-"""Stroke classification: the PSO-tuned SVM (`PSOSVC`), training and evaluation, a torch baseline.
+"""Stroke classification: the PSO-tuned SVM (`PSOSVC`) in the default ensemble, training and
+evaluation, the hand and contact models.
 
-`psosvc` holds the estimator, `training` the dataset discovery, pose caching, the fold scheme and
-the model card, `sequence_model` an optional torch 1D-CNN (imports torch only when used).
+`psosvc` holds the estimator, `ensemble` the default model (PSOSVC, extra trees and the 1D-CNN of
+`sequence_model`, which needs torch to train only), `training` the dataset discovery, pose
+caching, the fold scheme and the model card, `handedness` and `contact` the models learned from
+by-eye labels.
 """
 
 from tennis_coach.classify.psosvc import PSOSVC

@@ -1,12 +1,15 @@
-"""The default stroke classifier: the PSO-tuned SVM and extremely randomised trees, calibrated.
+"""The default stroke classifier: the PSO-tuned SVM, extremely randomised trees and a 1D-CNN,
+calibrated.
 
-`StrokeEnsemble` averages the class probabilities of two mirror-averaged members fitted on the
+`StrokeEnsemble` averages the class probabilities of mirror-averaged members fitted on the
 same (n, 2, F) mirror-pair features: `PSOSVC` (the paper's PSO-tuned RBF SVM; its PSO search
-uses the training groups) and scikit-learn's `ExtraTreesClassifier`. The average is then
-calibrated by one temperature T, p_k ∝ p_k^(1/T), fitted by minimising the log loss of
-out-of-group predictions inside the training data (each training group predicted by members
-fitted on the other groups), so the top probability means what it says and "uncertain" can be
-read from it. Without at least `MIN_CALIBRATION_GROUPS` groups the temperature stays 1.
+uses the training groups), scikit-learn's `ExtraTreesClassifier` and, with `cnn_window`, the
+1D-CNN of `sequence_model` over the sampled window at the start of each vector (training it
+needs torch; predicting does not). The average is then calibrated by one temperature T,
+p_k ∝ p_k^(1/T), fitted by minimising the log loss of out-of-group predictions inside the
+training data (each training group predicted by members fitted on the other groups), so the
+top probability means what it says and "uncertain" can be read from it. Without at least
+`MIN_CALIBRATION_GROUPS` groups the temperature stays 1.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.ensemble import ExtraTreesClassifier
 
 from tennis_coach.classify.psosvc import PSOSVC
+from tennis_coach.classify.sequence_model import SequenceCNNClassifier
 
 MIN_CALIBRATION_GROUPS = 3
 TEMPERATURE_BOUNDS = (0.05, 5.0)
@@ -31,13 +35,16 @@ def tempered(proba: np.ndarray, temperature: float) -> np.ndarray:
 
 
 class StrokeEnsemble(ClassifierMixin, BaseEstimator):
-    """Calibrated soft vote of a mirror-averaged PSOSVC and mirror-averaged extra trees."""
+    """Calibrated soft vote of mirror-averaged PSOSVC, extra trees and (with `cnn_window`, the
+    (n_samples, n_channels) window at the start of each feature vector) a 1D-CNN."""
 
     def __init__(self, n_particles: int = 10, n_iterations: int = 10, n_trees: int = 100,
-                 calibrate: bool = True, random_state: int = 0):
+                 cnn_window: tuple[int, int] | None = None, calibrate: bool = True,
+                 random_state: int = 0):
         self.n_particles = n_particles
         self.n_iterations = n_iterations
         self.n_trees = n_trees
+        self.cnn_window = cnn_window
         self.calibrate = calibrate
         self.random_state = random_state
 
@@ -66,7 +73,12 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
                                               random_state=self.random_state))
         trees = MirrorAveragedClassifier(ExtraTreesClassifier(
             n_estimators=self.n_trees, random_state=self.random_state))
-        return [clone(svm).fit(X, y, groups=groups), clone(trees).fit(X, y)]
+        members = [clone(svm).fit(X, y, groups=groups), clone(trees).fit(X, y)]
+        if self.cnn_window is not None:
+            cnn = MirrorAveragedClassifier(SequenceCNNClassifier(
+                window=tuple(self.cnn_window), random_state=self.random_state))
+            members.append(cnn.fit(X, y))
+        return members
 
     @staticmethod
     def _vote(members: list, X: Any) -> np.ndarray:

@@ -38,7 +38,7 @@ from tqdm import tqdm
 from tennis_coach.classify.ensemble import StrokeEnsemble
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.errors import InputError, warn
-from tennis_coach.features import FeatureConfig, pair_matrix, prepare
+from tennis_coach.features import FeatureConfig, channel_names, pair_matrix, prepare
 from tennis_coach.files import write_atomic
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
@@ -52,6 +52,7 @@ TRUSTED_TYPES = (
     "tennis_coach.classify.training.MirrorAveragedClassifier",
     "tennis_coach.classify.psosvc.PSOSVC",
     "tennis_coach.classify.ensemble.StrokeEnsemble",
+    "tennis_coach.classify.sequence_model.SequenceCNNClassifier",
     "sklearn.ensemble._forest.ExtraTreesClassifier",
     "sklearn.tree._classes.ExtraTreeClassifier",
     "sklearn.tree._tree.Tree",
@@ -440,9 +441,10 @@ class TrainingOptions:
                 raise InputError(option, f"must be at least {least}, got {value}")
 
     def estimator(self) -> StrokeEnsemble:
-        """The default model: calibrated PSOSVC + extra trees (`classify.ensemble`)."""
+        """The default model: calibrated PSOSVC + extra trees + 1D-CNN (`classify.ensemble`)."""
+        window = (self.feature_config.n_samples, len(channel_names()))
         return StrokeEnsemble(n_particles=self.n_particles, n_iterations=self.n_iterations,
-                              random_state=self.random_state)
+                              cnn_window=window, random_state=self.random_state)
 
     def svm(self) -> MirrorAveragedClassifier:
         """The PSO-tuned SVM alone, mirror-averaged."""
@@ -505,9 +507,12 @@ def model_card(dataset: StrokeDataset, options: TrainingOptions, cv: CVResult,
     estimator = ensemble.members_[0].estimator_
     return {
         "model": ("StrokeEnsemble: the mean of the class probabilities of PSOSVC (StandardScaler "
-                  "+ RBF SVC, log10 C and gamma searched by PSO) and ExtraTreesClassifier, each "
-                  "trained on every clip and its mirror image with probabilities averaged over "
-                  "both, calibrated by a temperature fitted on out-of-group predictions"),
+                  "+ RBF SVC, log10 C and gamma searched by PSO), ExtraTreesClassifier"
+                  + (" and a 1D-CNN over the sampled channels (SequenceCNNClassifier)"
+                     if ensemble.cnn_window is not None else "")
+                  + ", each trained on every clip and its mirror image with probabilities "
+                  "averaged over both, calibrated by a temperature fitted on out-of-group "
+                  "predictions"),
         "command": command,
         "data": {"folder": str(dataset.root), "n_clips": len(dataset.paths),
                  "classes": dataset.classes, "counts": dataset.counts()},
