@@ -112,3 +112,15 @@ print("ok")
                           timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "ok"
+
+
+def test_train_without_torch_stops_at_once_with_one_line(tmp_path, capsys, monkeypatch):
+    from tennis_coach.classify import training
+    from tennis_coach.cli import EXIT_INPUT_ERROR, main
+
+    monkeypatch.setattr(training, "find_spec", lambda name: None)
+    assert main(["train", str(tmp_path / "no such folder"), "-o",
+                 str(tmp_path / "m.skops")]) == EXIT_INPUT_ERROR
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "needs torch" in err and "pip install" in err
+    assert not (tmp_path / "m.skops").exists()

@@ -26,6 +26,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata, resources
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ from tqdm import tqdm
 
 from tennis_coach.classify.ensemble import StrokeEnsemble
 from tennis_coach.classify.psosvc import PSOSVC
+from tennis_coach.classify.sequence_model import NEEDS_TORCH
 from tennis_coach.errors import InputError, warn
 from tennis_coach.features import FeatureConfig, channel_names, pair_matrix, prepare
 from tennis_coach.files import write_atomic
@@ -457,6 +459,8 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
           options: TrainingOptions = TrainingOptions(), command: str = "",
           progress: bool = True) -> dict[str, Any]:
     """Cross-validate, fit on all of `data`, write the model and its card; returns the card."""
+    if find_spec("torch") is None:  # before the pose and the PSO, not after
+        raise InputError(None, NEEDS_TORCH)
     found = discover(data)
     _check_class_sizes(found, options.n_blocks)
     dataset, skeletons, skipped = load_skeletons(found, Path(cache_dir), progress)
