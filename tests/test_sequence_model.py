@@ -124,3 +124,19 @@ def test_train_without_torch_stops_at_once_with_one_line(tmp_path, capsys, monke
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "needs torch" in err and "pip install" in err
     assert not (tmp_path / "m.skops").exists()
+
+
+def test_loading_a_model_does_not_import_torch():
+    """skops lists scikit-learn's estimators at import, which would import an installed torch
+    (over a second of every `analyze`); `training.skops_io` keeps it out."""
+    import subprocess
+    import sys
+
+    script = ("import sys\n"
+              "from tennis_coach.classify.training import load_model\n"
+              "load_model()\n"
+              "print(sorted(m for m in ('torch', 'skops.io') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "['skops.io']"

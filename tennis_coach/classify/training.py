@@ -16,11 +16,13 @@ train and test. The PSO search inside each training fold uses the remaining bloc
 from __future__ import annotations
 
 import hashlib
+import importlib.abc
 import inspect
 import io
 import json
 import platform
 import re
+import sys
 import time
 import zipfile
 from collections.abc import Callable, Sequence
@@ -342,11 +344,37 @@ class StrokeModel:
 def write_skops(model: Any, path: str | Path) -> Path:
     """Write a model dataclass with a `versions` field as a skops archive (no pickle),
     recording the library versions that made it if not yet."""
-    import skops.io as sio
-
+    sio = skops_io()
     model = model if model.versions else replace(model, versions=library_versions(VERSIONED))
     write_atomic(path, sio.dumps(model, compression=zipfile.ZIP_DEFLATED))
     return Path(path)
+
+
+def skops_io() -> Any:
+    """The `skops.io` module, imported without torch: at import it lists scikit-learn's
+    estimators by importing every subpackage, and so torch through
+    `sklearn.externals.array_api_compat.torch` when torch is installed (1.4 s of `analyze`'s
+    time here, for a module no model file needs; a package that fails to import is skipped)."""
+    if "skops.io" in sys.modules or "torch" in sys.modules:
+        import skops.io
+
+        return skops.io
+    hidden = _NoTorch()
+    sys.meta_path.insert(0, hidden)
+    try:
+        import skops.io
+    finally:
+        sys.meta_path.remove(hidden)
+    return skops.io
+
+
+class _NoTorch(importlib.abc.MetaPathFinder):
+    """An import finder for which torch does not exist."""
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
+        if name.split(".")[0] == "torch":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
 
 
 def default_model_path() -> Path:
@@ -370,8 +398,7 @@ def load_model(path: str | Path | None = None) -> StrokeModel:
 def read_skops(path: Path, kind: type, model_format: str, what: str, retrain: str) -> Any:
     """An object of type `kind` and `model_format` from a skops archive built only from
     `TRUSTED_TYPES`; InputError (ending with `retrain`) for anything else."""
-    import skops.io as sio
-
+    sio = skops_io()
     if not path.is_file():
         raise InputError(path, f"model file not found ({retrain})")
     if not zipfile.is_zipfile(path):
