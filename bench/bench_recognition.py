@@ -83,12 +83,13 @@ def scores(truth: np.ndarray, predicted: list) -> dict:
             "recall": recall}
 
 
-def bootstrap_interval(right: np.ndarray, statistic=np.mean, *more: np.ndarray,
-                       resamples: int = 2_000) -> list[float]:
-    """2.5th and 97.5th percentiles of `statistic(right, *more)` over clips drawn with
-    replacement: how far the figure moves with which clips happened to be filmed."""
-    draws = np.random.default_rng(0).integers(0, len(right), (resamples, len(right)))
-    values = [statistic(right[d], *(m[d] for m in more)) for d in draws]
+def bootstrap_interval(*columns: np.ndarray, statistic=np.mean, resamples: int = 2_000
+                       ) -> list[float]:
+    """2.5th and 97.5th percentiles of `statistic(*columns)` over clips drawn with replacement
+    (the same rows of every column): how far the figure moves with which clips were filmed."""
+    n = len(columns[0])
+    draws = np.random.default_rng(0).integers(0, n, (resamples, n))
+    values = [statistic(*(column[d] for column in columns)) for d in draws]
     return [round(float(q), 3) for q in np.percentile(values, [2.5, 97.5])]
 
 
@@ -132,7 +133,7 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
     out["expected_calibration_error"] = round(expected_calibration_error(conf[found],
                                                                          right[found]), 3)
     out["expected_calibration_error_interval_95"] = bootstrap_interval(
-        conf[found], expected_calibration_error, right[found])
+        conf[found], right[found], statistic=expected_calibration_error)
     out["uncertain"] = {"share": round(float((conf[found] < UNCERTAIN_BELOW).mean()), 3),
                         "accuracy_when_sure": round(float(right[found & (conf >= UNCERTAIN_BELOW)]
                                                           .mean()), 3)}

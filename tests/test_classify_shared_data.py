@@ -68,8 +68,7 @@ def test_shipped_model_reads_an_alphapose_serve_as_one_overhead(tmp_path):
     result = json.loads((tmp_path / "federer_2.alphapose.analysis.json").read_text())
     assert len(result["strokes"]) == 1 and result["handedness"] == "right"
     probabilities = result["strokes"][0]["probabilities"]
-    assert sorted(probabilities, key=probabilities.get)[-2:] in (["serve", "smash"],
-                                                                 ["smash", "serve"])
+    assert set(sorted(probabilities, key=probabilities.get)[-2:]) == {"serve", "smash"}
     assert probabilities["serve"] + probabilities["smash"] > 0.9
 
 

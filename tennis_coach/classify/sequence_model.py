@@ -25,8 +25,8 @@ from sklearn.utils.validation import check_is_fitted
 from tennis_coach.errors import InputError
 
 BATCH_NORM_EPS = 1e-5  # torch.nn.BatchNorm1d's default, used again at prediction
-NEEDS_TORCH = "training the 1D-CNN (a member of the default stroke model) needs torch: " \
-              "pip install -e '.[torch]' (the CPU build; see README)"
+NEEDS_TORCH = ("training the 1D-CNN (a member of the default stroke model) needs torch: "
+               "pip install -e '.[torch]' (the CPU build; see README)")
 
 
 class SequenceCNNClassifier(ClassifierMixin, BaseEstimator):
@@ -113,7 +113,8 @@ class SequenceCNNClassifier(ClassifierMixin, BaseEstimator):
 
 def _network(torch: Any, n_channels: int, n_classes: int, width: int, kernel_size: int,
              dropout: float) -> Any:
-    """Conv-BN-ReLU twice, then mean and max over time, dropout and a linear layer."""
+    """Conv-BN-ReLU twice, then mean and max over time, dropout and a linear layer (`torch`:
+    the module, imported by `fit` only)."""
     nn = torch.nn
     pad = kernel_size // 2
 
