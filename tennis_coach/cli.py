@@ -121,6 +121,8 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="CV folds: blocks of consecutive clip numbers per class (default 5)")
     train.add_argument("--particles", type=int, default=10, help="PSO particles (default 10)")
     train.add_argument("--iterations", type=int, default=10, help="PSO iterations (default 10)")
+    train.add_argument("--cnn-epochs", type=int, default=150,
+                       help="training epochs of the 1D-CNN member (default 150)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
     analyze = sub.add_parser("analyze", help="find every stroke in a clip and name it")
@@ -252,9 +254,11 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from tennis_coach.classify.training import TrainingOptions, train
 
     options = TrainingOptions(n_blocks=args.blocks, n_particles=args.particles,
-                              n_iterations=args.iterations, random_state=args.seed)
+                              n_iterations=args.iterations, cnn_epochs=args.cnn_epochs,
+                              random_state=args.seed)
     command = (f"tennis-coach train {args.data} -o {args.output} --blocks {args.blocks} "
-               f"--particles {args.particles} --iterations {args.iterations} --seed {args.seed}")
+               f"--particles {args.particles} --iterations {args.iterations} "
+               f"--cnn-epochs {args.cnn_epochs} --seed {args.seed}")
     card = train(args.data, args.output, args.cache_dir, options, command,
                  progress=not args.quiet)
     cv = card["cv"]

@@ -113,7 +113,8 @@ def test_shipped_model_is_package_data_in_the_new_format():
 
 @pytest.mark.parametrize("field, option", [("n_blocks", "--blocks"),
                                            ("n_particles", "--particles"),
-                                           ("n_iterations", "--iterations")])
+                                           ("n_iterations", "--iterations"),
+                                           ("cnn_epochs", "--cnn-epochs")])
 def test_training_options_are_checked(field, option):
     with pytest.raises(InputError, match=f"{option}: must be at least"):
         TrainingOptions(**{field: 0})
@@ -157,7 +158,8 @@ def test_skipped_clips_are_printed_and_listed_in_the_card(tmp_path, caplog):
     broken = data / "small" / "small9.json"
     broken.write_text("{}")
     card = train(data, tmp_path / "m.skops", tmp_path / "cache",
-                 TrainingOptions(n_blocks=3, n_particles=2, n_iterations=1), progress=False)
+                 TrainingOptions(n_blocks=3, n_particles=2, n_iterations=1, cnn_epochs=10),
+                 progress=False)
     assert list(card["data"]["skipped"]) == [str(broken)]
     assert f"{broken}: skipped:" in caplog.text
     assert str(broken) in (tmp_path / "m.card.md").read_text()

@@ -39,12 +39,13 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
     (n_samples, n_channels) window at the start of each feature vector) a 1D-CNN."""
 
     def __init__(self, n_particles: int = 10, n_iterations: int = 10, n_trees: int = 100,
-                 cnn_window: tuple[int, int] | None = None, calibrate: bool = True,
-                 random_state: int = 0):
+                 cnn_window: tuple[int, int] | None = None, cnn_epochs: int = 150,
+                 calibrate: bool = True, random_state: int = 0):
         self.n_particles = n_particles
         self.n_iterations = n_iterations
         self.n_trees = n_trees
         self.cnn_window = cnn_window
+        self.cnn_epochs = cnn_epochs
         self.calibrate = calibrate
         self.random_state = random_state
 
@@ -76,7 +77,8 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
         members = [clone(svm).fit(X, y, groups=groups), clone(trees).fit(X, y)]
         if self.cnn_window is not None:
             cnn = MirrorAveragedClassifier(SequenceCNNClassifier(
-                window=tuple(self.cnn_window), random_state=self.random_state))
+                n_epochs=self.cnn_epochs, window=tuple(self.cnn_window),
+                random_state=self.random_state))
             members.append(cnn.fit(X, y))
         return members
 

@@ -452,11 +452,12 @@ def _warn_if_versions_differ(path: Path, made_with: dict[str, str], retrain: str
 # ----- training --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TrainingOptions:
-    """What `train` does: folds, PSO budget, seed."""
+    """What `train` does: folds, PSO budget, the CNN member's epochs, seed."""
 
     n_blocks: int = 5
     n_particles: int = 10
     n_iterations: int = 10
+    cnn_epochs: int = 150
     random_state: int = 0
     feature_config: FeatureConfig = field(default_factory=FeatureConfig)
 
@@ -465,6 +466,7 @@ class TrainingOptions:
         for option, value, least in (("--blocks", self.n_blocks, 3),
                                      ("--particles", self.n_particles, 1),
                                      ("--iterations", self.n_iterations, 1),
+                                     ("--cnn-epochs", self.cnn_epochs, 1),
                                      ("--seed", self.random_state, 0)):
             if value < least:
                 raise InputError(option, f"must be at least {least}, got {value}")
@@ -473,7 +475,8 @@ class TrainingOptions:
         """The default model: calibrated PSOSVC + extra trees + 1D-CNN (`classify.ensemble`)."""
         window = (self.feature_config.n_samples, len(channel_names()))
         return StrokeEnsemble(n_particles=self.n_particles, n_iterations=self.n_iterations,
-                              cnn_window=window, random_state=self.random_state)
+                              cnn_window=window, cnn_epochs=self.cnn_epochs,
+                              random_state=self.random_state)
 
     def svm(self) -> MirrorAveragedClassifier:
         """The PSO-tuned SVM alone, mirror-averaged."""
