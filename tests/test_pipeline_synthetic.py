@@ -14,8 +14,7 @@ import pytest
 
 from conftest import run_cli
 from tennis_coach.foreground import RegionGrower, mask_iou
-from tennis_coach.pipeline import (PRIME_FRAMES, CropTracker, PoseOptions, extract_skeleton,
-                                   landmark_joints)
+from tennis_coach.pipeline import PRIME_FRAMES, CropTracker, PoseOptions, extract_skeleton
 from tennis_coach.pose import load_keypoints
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 from tennis_coach.video import Frame, prefetch, probe
@@ -71,14 +70,16 @@ def test_a_pose_whose_hips_lie_outside_its_crop_is_not_the_players():
     """On a crop showing part of the player, BlazePose can return a whole body around it, far
     larger than the crop (strokes7 b_slice12: hips 150 px above a 190 px crop)."""
     from tennis_coach.pipeline import hips_in_crop
+    from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 
+    hips = [BLAZEPOSE_LANDMARKS.index("left_hip"), BLAZEPOSE_LANDMARKS.index("right_hip")]
     landmarks = np.zeros((33, 3))
-    landmarks[[23, 24], :2] = [[450, 300], [470, 300]]
+    landmarks[hips, :2] = [[450, 300], [470, 300]]
     crop = (380, 212, 570, 401)
     assert hips_in_crop(landmarks, crop)
-    landmarks[[23, 24], 1] = 109  # the pelvis in the stands
+    landmarks[hips, 1] = 109  # the pelvis in the stands
     assert not hips_in_crop(landmarks, crop)
-    landmarks[[23, 24], 1] = 212 - 20  # just past the edge: the player moving out of it
+    landmarks[hips, 1] = 212 - 20  # just past the edge: the player moving out of it
     assert hips_in_crop(landmarks, crop)
 
 

@@ -353,18 +353,17 @@ def write_skops(model: Any, path: str | Path) -> Path:
 def skops_io() -> Any:
     """The `skops.io` module, imported without torch: at import it lists scikit-learn's
     estimators by importing every subpackage, and so torch through
-    `sklearn.externals.array_api_compat.torch` when torch is installed (1.4 s of `analyze`'s
-    time here, for a module no model file needs; a package that fails to import is skipped)."""
-    if "skops.io" in sys.modules or "torch" in sys.modules:
-        import skops.io
-
-        return skops.io
-    hidden = _NoTorch()
-    sys.meta_path.insert(0, hidden)
+    `sklearn.externals.array_api_compat.torch` when torch is installed (the import alone 1.4 s
+    here, about 1 s of every `analyze`, for a module no model file needs; a package that fails to
+    import is skipped). Once torch is loaded, hiding it saves nothing."""
+    hidden = _NoTorch() if "torch" not in sys.modules else None
+    if hidden:
+        sys.meta_path.insert(0, hidden)
     try:
         import skops.io
     finally:
-        sys.meta_path.remove(hidden)
+        if hidden:
+            sys.meta_path.remove(hidden)
     return skops.io
 
 
