@@ -1,9 +1,13 @@
-"""The bad-input corpus of issue 10, end to end through the CLI, one subprocess per case.
+"""The bad-input corpus of issues 10 and 24, end to end through the CLI, one subprocess per case.
 
 Inputs are generated in a temporary folder with the project's own code (`tennis_coach.synth`).
 Prints one line per case (exit code, first line of stderr) and the totals that must all be zero:
 tracebacks, internal errors, refusals that were not one `tennis-coach: error:` line with exit 2,
 runs that exited 0 with wrong output, and files left in the output folders of refused runs.
+Issue 24's short inputs (`short ...` cases: a video and each keypoint format cut to 0-10 frames
+around the stroke, and the stroke with one joint or the whole skeleton seen in 1-2 frames,
+through `pose`, `analyze` and one `evaluate` of them all) are counted apart too: results with
+the reason, one-line errors with exit 2, other results.
 
     python bench/bench_bad_input.py [--keep]      # --keep: leave the temporary folder
 """
@@ -23,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -30,11 +35,23 @@ import pandas as pd
 
 from _shared import save_results
 
-from tennis_coach.pose.skeleton import CANONICAL_JOINTS, COCO17_JOINTS
-from tennis_coach.synth import StrokeParams, render_background, render_stroke, write_clip
+from tennis_coach.features import contact_frame, prepare
+from tennis_coach.files import output_stem
+from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS, CANONICAL_JOINTS, COCO17_JOINTS
+from tennis_coach.segment import min_stroke_frames
+from tennis_coach.synth import (StrokeParams, SynthClip, render_background, render_stroke,
+                                write_clip)
 
 TIMEOUT_S = 300
 REFUSED, OK = "refused", "ok"
+SHORT_LENGTHS = range(0, 11)  # frames
+SPARSE_JOINTS = ("right_wrist", "left_hip", "whole skeleton")  # seen in 1-2 frames only
+SHORT_FORMATS = ("json", "csv", "coco.json", "mediapipe.json", "movenet.csv")
+NO_STROKE = ("too short to hold a stroke", "too few to hold a stroke")
+POSE_TOO_SHORT = "too short for angular velocities and the angle plot"
+SHORT_OUTCOMES = ("result with the reason", "one error line, exit 2", "result, frames enough",
+                  "other")
 
 
 @dataclass
@@ -128,7 +145,90 @@ def make_inputs(folder: Path) -> dict[str, Path]:
         inputs[f"toml_{name}"] = _write_bytes(folder / f"{name}.toml", text.encode())
     inputs["taken"] = _write_bytes(folder / "taken", b"a file where a folder should be")
     inputs["train_small"] = _small_dataset(folder / "small_dataset", clip.truth)
+    inputs.update(short_inputs(folder / "short", clip))
     return inputs
+
+
+# ----- issue 24: inputs too short to hold a stroke ---------------------------------------------
+def short_inputs(folder: Path, clip: SynthClip) -> dict[str, Path]:
+    """The clip as a video and in every keypoint format, cut to `SHORT_LENGTHS` frames around
+    its contact; and whole, with each of `SPARSE_JOINTS` seen in only 1-2 frames."""
+    folder.mkdir()
+    truth, frames = clip.truth, list(clip.frames)
+    contact = contact_frame(prepare(truth))
+    inputs = {}
+    for n in SHORT_LENGTHS:
+        first = max(0, min(contact - n // 2, truth.n_frames - n))
+        label = f"{n} frame{'' if n == 1 else 's'}"
+        inputs[f"{label}: video"] = write_video(folder / f"frames{n}.mp4", frames[first:first + n])
+        inputs.update(keypoint_formats(folder, f"frames{n}", truth.slice_frames(first, first + n),
+                                       label))
+    for joint in SPARSE_JOINTS:
+        for seen in (1, 2):
+            sparse = _seen_only(truth, joint, list(range(contact, contact + 2 * seen, 2)))
+            label = f"{joint} seen in {seen} frame{'' if seen == 1 else 's'}"
+            inputs.update(keypoint_formats(folder, f"{joint.replace(' ', '_')}{seen}", sparse,
+                                           label))
+    return inputs
+
+
+def _seen_only(truth: SkeletonSequence, joint: str, seen: list[int]) -> SkeletonSequence:
+    """`truth` with `joint` (or every joint) missing outside the frames `seen`."""
+    points = truth.points.copy()
+    hidden = np.ones(truth.n_frames, dtype=bool)
+    hidden[seen] = False
+    columns = slice(None) if joint == "whole skeleton" else CANONICAL_JOINTS.index(joint)
+    points[hidden, columns] = [np.nan, np.nan, 0.0]
+    return truth.replace(points=points)
+
+
+def keypoint_formats(folder: Path, stem: str, seq: SkeletonSequence, label: str
+                     ) -> dict[str, Path]:
+    """`seq` in each of `SHORT_FORMATS`, written as the tools write a missing joint or frame."""
+    writers = {"json": lambda path: seq.save(path), "csv": lambda path: seq.save(path),
+               "coco.json": lambda path: _write_coco(path, seq),
+               "mediapipe.json": lambda path: _write_mediapipe(path, seq),
+               "movenet.csv": lambda path: _write_movenet(path, seq)}
+    return {f"{label}: {name}": writers[name](folder / f"{stem}.{name}") for name in SHORT_FORMATS}
+
+
+def _write_coco(path: Path, seq: SkeletonSequence) -> Path:
+    """AlphaPose's way: no detection in a frame without a person, (0, 0, 0) for a missing joint."""
+    columns = [CANONICAL_JOINTS.index(name) for name in COCO17_JOINTS]
+    points = np.nan_to_num(seq.points[:, columns])
+    detections = [{"image_id": f"{frame:06d}.jpg", "score": 2.0,
+                   "keypoints": [float(v) for v in points[t].ravel()]}
+                  for t, frame in enumerate(seq.frame_index) if seq.detected()[t]]
+    return _write_bytes(path, json.dumps(detections).encode())
+
+
+def _write_mediapipe(path: Path, seq: SkeletonSequence) -> Path:
+    """MediaPipe's way: no landmarks in a frame without a person, visibility 0 for a joint it
+    cannot see (at the image's centre)."""
+    width, height = seq.image_size
+    frames = []
+    for t in range(seq.n_frames):
+        marks = []
+        for name in BLAZEPOSE_LANDMARKS:
+            x, y, conf = (seq.points[t, CANONICAL_JOINTS.index(name)]
+                          if name in CANONICAL_JOINTS else (np.nan, np.nan, 0.0))
+            known = bool(np.isfinite(x) and np.isfinite(y))
+            marks.append({"x": float(x) / width if known else 0.5,
+                          "y": float(y) / height if known else 0.5,
+                          "visibility": float(conf) if known else 0.0})
+        frames.append({"frame": t, "landmarks": marks if seq.detected()[t] else []})
+    return _write_bytes(path, json.dumps({"landmarks_data": frames}).encode())
+
+
+def _write_movenet(path: Path, seq: SkeletonSequence) -> Path:
+    """MoveNet CSV: normalised y, x per joint; an empty cell for a missing one."""
+    width, height = seq.image_size
+    columns = {}
+    for name in COCO17_JOINTS:
+        xy = seq.joint_xy(name)
+        columns[f"{name}_y"], columns[f"{name}_x"] = xy[:, 1] / height, xy[:, 0] / width
+    pd.DataFrame(columns).to_csv(path, index=False)
+    return path
 
 
 TOML = {
@@ -313,7 +413,97 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
         Case("--version", ["--version"], OK, lambda r: r.stdout.startswith("tennis-coach ")),
         pose("--quiet", "--quiet", expect=OK, check=lambda r: r.stdout == "" == r.stderr),
     ]
-    return corpus
+    return corpus + short_cases(inputs, work)
+
+
+def short_cases(inputs: dict[str, Path], work: Path) -> list[Case]:
+    """Issue 24: `pose` and `analyze` on every short input, then `evaluate` on them all."""
+    short = {name: path for name, path in inputs.items() if path.parent == work / "short"}
+    corpus = []
+    for name, path in short.items():
+        empty = name.startswith("0 frames")
+        corpus += [Case(f"short {name}: pose", ["pose", str(path), "-o", "{out}"],
+                        REFUSED if empty else OK, lambda r, p=path: _short_pose_ok(r, p)),
+                   Case(f"short {name}: analyze", ["analyze", str(path), "-o", "{out}"],
+                        REFUSED if empty else OK,
+                        lambda r, p=path, n=name: _short_analysis_ok(r, p, _too_short(n)))]
+    roster = _write_bytes(work / "short" / "roster.csv", (
+        "student,clip,session\n" + "".join(f"{name.split(': ')[1]},{path.name},after\n"
+                                           for name, path in short.items())).encode())
+    return corpus + [Case("short inputs: evaluate", ["evaluate", str(roster), "-o", "{out}"], OK,
+                          lambda r: _short_rows_ok(r, short))]
+
+
+def _too_short(name: str) -> bool | None:
+    """Whether the short input `name` ("3 frames: json") is too short for a stroke at 30 fps
+    (None for a whole stroke with joints seen in few frames)."""
+    return int(name.split()[0]) < min_stroke_frames(30.0) if name[0].isdigit() else None
+
+
+def _short_pose_ok(run: Run, path: Path) -> bool:
+    """Keypoints and angles always; the plot, or for one frame the warning saying why not."""
+    stem = output_stem(path)
+    one_frame = json.loads((run.outdir / f"{stem}.summary.json").read_text())["frames"] == 1
+    return ((run.outdir / f"{stem}.angles.csv").is_file()
+            and (run.outdir / f"{stem}.angles.png").is_file() != one_frame
+            and (POSE_TOO_SHORT in run.stderr) == one_frame)
+
+
+def _short_analysis_ok(run: Run, path: Path, expected: bool | None) -> bool:
+    """No stroke and one warning line with the reason when too short; else a result."""
+    analysis = json.loads((run.outdir / f"{output_stem(path)}.analysis.json").read_text())
+    reason = analysis["no_stroke_reason"]
+    warned = [line for line in run.stderr.splitlines() if any(p in line for p in NO_STROKE)]
+    return ((expected is None or bool(reason) == expected)
+            and (not reason or (analysis["strokes"] == []
+                                and warned == [f"tennis-coach: warning: {path}: {reason}"])))
+
+
+def _short_rows_ok(run: Run, short: dict[str, Path]) -> bool:
+    """Every row as `_short_row_ok` wants it, and no warning printed (the workers keep them in
+    the clips' records)."""
+    clips = pd.read_csv(run.outdir / "clips.csv", keep_default_na=False)
+    rows = dict(zip(clips["clip"].map(lambda c: Path(c).name), clips.itertuples()))
+    return (len(rows) == len(short) and not run.stderr.strip()
+            and all(_short_row_ok(name, rows[path.name]) for name, path in short.items()))
+
+
+def _short_row_ok(name: str, row: Any) -> bool:
+    """No internal error; an empty clip's row its error; a too-short one's the reason."""
+    if "internal error" in row.status:
+        return False
+    if name.startswith("0 frames"):
+        return row.status != "ok"
+    return not _too_short(name) or (row.status == "ok"
+                                    and any(p in row.not_scored for p in NO_STROKE))
+
+
+def short_outcome(code: int, text: str) -> str:
+    """Which of `SHORT_OUTCOMES` a short input's run (exit code, stderr) or row gave."""
+    if code == 0 and any(p in text for p in (*NO_STROKE, POSE_TOO_SHORT)):
+        return SHORT_OUTCOMES[0]
+    lines = text.strip().splitlines()
+    if code == 2 and len(lines) == 1 and lines[0].startswith("tennis-coach: error:"):
+        return SHORT_OUTCOMES[1]
+    return SHORT_OUTCOMES[2] if code == 0 else SHORT_OUTCOMES[3]
+
+
+def short_counts(runs: list[Run]) -> dict[str, Any]:
+    """Outcomes of the short inputs' runs and of the rows of their `evaluate`."""
+    short = [r for r in runs if r.case.name.startswith("short ") and r.case.argv[0] != "evaluate"]
+    counts = {"runs": len(short), **dict.fromkeys(SHORT_OUTCOMES, 0)}
+    for run in short:
+        counts[short_outcome(run.code, run.stderr)] += 1
+    rows = {"rows": 0, **dict.fromkeys(SHORT_OUTCOMES, 0)}
+    for run in runs:
+        if run.case.name == "short inputs: evaluate" and (run.outdir / "clips.csv").is_file():
+            clips = pd.read_csv(run.outdir / "clips.csv", keep_default_na=False)
+            rows["rows"] = len(clips)
+            for row in clips.itertuples():
+                ok = row.status == "ok"
+                text = row.not_scored if ok else f"tennis-coach: error: {row.status}"
+                rows[short_outcome(0 if ok else 2, text)] += 1
+    return {"commands": counts, "evaluate": rows}
 
 
 def _pose(clip: str, outdir: Path) -> None:
@@ -373,6 +563,7 @@ def main() -> int:
     try:
         inputs = make_inputs(work)
         runs = [run_case(case, work, work / "pwned.txt") for case in cases(inputs, work)]
+        short = short_counts(runs)
     finally:
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
@@ -383,7 +574,9 @@ def main() -> int:
         print(f"{run.case.name:<42} exit {run.code:>3}  {flag:<10}  {message}")
     totals = {name: sum(name in r.problems for r in runs) for name in TOTALS}
     print(f"\n{len(runs)} cases; " + "; ".join(f"{name}: {n}" for name, n in totals.items()))
-    save_results("bad_input", {"cases": len(runs), "totals": totals,
+    for what, counts in short.items():
+        print(f"short inputs, {what}: " + "; ".join(f"{k}: {n}" for k, n in counts.items()))
+    save_results("bad_input", {"cases": len(runs), "totals": totals, "short_inputs": short,
                                "runs": [{"case": r.case.name, "exit": r.code,
                                          "stderr": r.stderr.strip()[-400:],
                                          "problems": r.problems} for r in runs]})

@@ -10,7 +10,9 @@ strokes7 model) from the features of its window around contact; of two overheads
 smash) closer than `OVERHEAD_GAP_S`, the first is the toss and take-back of the second and is
 dropped (`one_hit_per_overhead`). Each stroke is then corrected
 and scored against the expert reference of its class (`tennis_coach.correction`): score, joint
-and phase scores, ranked advice, the tracking model's mode and the reference used.
+and phase scores, ranked advice, the tracking model's mode and the reference used. A clip too
+short to hold a stroke, or with a skeleton in too few frames (`segment.short_clip_reason`), gives
+a result without strokes, with the reason (`no_stroke_reason`) and a warning.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ from tennis_coach.features import mirror_pair, stroke_window
 from tennis_coach.files import output_stem, write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import SegmentConfig, Stroke, main_stroke, strokes_in
+from tennis_coach.segment import (SegmentConfig, Stroke, main_stroke, short_clip_reason,
+                                  strokes_in)
 
 if TYPE_CHECKING:
     from tennis_coach.ball import BallDetections
@@ -104,6 +107,9 @@ class AnalysisResult:
     slow_motion_estimate: dict[str, Any] | None = None
     # the cleaned skeleton in the clip's own orientation (not mirrored), for drawing; not saved
     skeleton: SkeletonSequence | None = field(default=None, repr=False, compare=False)
+    # why no stroke was looked for: the clip is too short to hold one, or its skeleton is seen
+    # in too few frames (`segment.short_clip_reason`); "" when they were looked for
+    no_stroke_reason: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)
@@ -191,9 +197,20 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
                        f"slower than real time: if it is slow motion, run again with "
                        f"--slow-motion auto (or --slow-motion {estimate.factor:g})")
     decoded_frames = skeleton.n_frames
+    too_short = short_clip_reason(skeleton, segment_config, options.slow_motion != 1)
     skeleton = skeleton.uniform()  # variable frame rate: a regular grid, source frame numbers
     cleaned = (skeleton if skeleton.cleaned  # `pose` output: cleaning it again would change it
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
+    if too_short:  # the stages below need more frames: no stroke to look for
+        warn(path, too_short)
+        return AnalysisResult(
+            str(path), skeleton.fps, decoded_frames, options.slow_motion,
+            to_right_handed(cleaned, handedness)[1],
+            str(stroke_model.info.get("name", "stroke model")), reference=reference_name,
+            mode=correction.mode if correction else "",
+            slow_motion_estimate=None if estimate is None else {**estimate.to_dict(),
+                                                                 "applied": auto},
+            skeleton=cleaned, no_stroke_reason=too_short)
     side, prepared, strokes = side_and_strokes(skeleton, cleaned, handedness, hands,
                                                segment_config)
     results = [_classify(skeleton, stroke, k, stroke_model) for k, stroke in enumerate(strokes)]

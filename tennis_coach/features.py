@@ -48,7 +48,7 @@ from tqdm import tqdm
 
 from tennis_coach.errors import InputError
 from tennis_coach.kinematics import (
-    KinematicsConfig, clean, joint_angles, lowpass, mirror, to_right_handed)
+    MIN_GRADIENT_FRAMES, KinematicsConfig, clean, joint_angles, lowpass, mirror, to_right_handed)
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -226,7 +226,7 @@ def world_channels(sequence: SkeletonSequence, config: FeatureConfig = FeatureCo
                  for side in SIDES]
     wrists = [joint[f"{side}_wrist"] for side in SIDES]
     speeds = [np.linalg.norm(np.gradient(w, 1.0 / sequence.fps, axis=0), axis=1)
-              if len(w) > 1 else np.zeros(len(w)) for w in wrists]
+              if len(w) >= MIN_GRADIENT_FRAMES else np.zeros(len(w)) for w in wrists]
     columns = [*positions, *turn, *angles, *elevation, *speeds,
                np.linalg.norm(wrists[0] - wrists[1], axis=1)]
     table = pd.DataFrame(np.column_stack(columns), columns=world_channel_names())
@@ -265,13 +265,14 @@ def _angle_3d(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def shape_descriptors(channels: pd.DataFrame) -> np.ndarray:
-    """The contact-independent descriptors of `shape_names` over the given frames."""
+    """The contact-independent descriptors of `shape_names` over the given frames (a wrist
+    seen in fewer than `MIN_GRADIENT_FRAMES` of them has not moved)."""
     out = []
     for side in SIDES:
         x = channels[f"{side}_wrist_x"].to_numpy()
         y = channels[f"{side}_wrist_y"].to_numpy()
         occupancy, _, _ = np.histogram2d(x, y, bins=[GRID_X, GRID_Y])
-        dx, dy = np.gradient(x), np.gradient(y)
+        dx, dy = _steps(x), _steps(y)
         step = np.hypot(dx, dy)
         directions, _ = np.histogram(np.arctan2(dy, dx), bins=N_DIRECTIONS,
                                      range=(-np.pi, np.pi), weights=step)
@@ -363,10 +364,16 @@ def _resampled(channels: pd.DataFrame, contact: int, fps: float, config: Feature
     return pd.DataFrame(resampled, index=pd.Index(offsets_s, name="time_from_contact_s"))
 
 
+def _steps(values: np.ndarray) -> np.ndarray:
+    """Per-frame change of a channel (central differences); 0 with too few frames for them."""
+    return np.gradient(values) if len(values) >= MIN_GRADIENT_FRAMES else np.zeros_like(values)
+
+
 def _wrist_velocities(body: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """(2, T, 2) right and left wrist velocities and (2, T) speeds, torso lengths per clip s."""
+    """(2, T, 2) right and left wrist velocities and (2, T) speeds, torso lengths per clip s
+    (0 with fewer than `MIN_GRADIENT_FRAMES` frames)."""
     wrists = np.stack([body[:, JOINT_INDEX[f"{side}_wrist"]] for side in SIDES])
-    if body.shape[0] < 2:
+    if body.shape[0] < MIN_GRADIENT_FRAMES:
         return np.zeros_like(wrists), np.zeros(wrists.shape[:2])
     velocity = np.gradient(wrists, 1.0 / fps, axis=1)
     return velocity, np.linalg.norm(velocity, axis=2)

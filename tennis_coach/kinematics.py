@@ -53,6 +53,11 @@ HAMPEL_PASSES = 3
 LEFT_HANDED_SPEED_RATIO = 1.25
 SWAP_COST_TORSO = 0.3  # per swapped frame, in torso lengths of mean joint travel
 MIN_LINE_TORSO = 0.15  # shoulder or hip lines shorter than this (torso lengths) have no angle
+# The fewest frames each stage works on (fewer: the stage leaves the sequence as it is, or gives
+# NaN for what it cannot measure); the Butterworth's need depends on its order
+# (`lowpass_min_frames`), the Hampel identifier's on its window (`KinematicsConfig`).
+MIN_GRADIENT_FRAMES = 2  # a finite-difference derivative (velocities, speeds)
+MIN_SWAP_FRAMES = 3  # a left/right swap is told from the motion before and after it
 
 
 @dataclass(frozen=True)
@@ -136,7 +141,7 @@ def repair_swaps(sequence: SkeletonSequence, min_confidence: float = 0.3,
     a swapped frame costs `swap_cost` more. The cheapest path (Viterbi) gives each frame's state.
     """
     n = sequence.n_frames
-    if n < 3:
+    if n < MIN_SWAP_FRAMES:
         return sequence, 0
     order = [sequence.joint_names.index(MIRROR_PAIRS[name]) for name in sequence.joint_names]
     sided = [j for j, k in enumerate(order) if j != k]  # joints that have a left/right twin
@@ -182,7 +187,8 @@ def hampel(track: np.ndarray, window: int, n_sigma: float, min_jump: float = 0.0
     `min_jump`, which keeps the peaks of a smooth fast motion from being clipped. Each pass
     flags only the worst sample of a neighbourhood; up to `HAMPEL_PASSES` passes. The flagged
     samples come back as NaN so that gap filling interpolates them from their neighbours
-    (better than the median on a fast limb). Returns the track and the outlier mask.
+    (better than the median on a fast limb). A track with fewer than `window` valid samples
+    is left as it is. Returns the track and the outlier mask.
     """
     valid = np.isfinite(track)
     outliers = np.zeros(track.shape, dtype=bool)
@@ -231,9 +237,16 @@ def fill_gaps(track: np.ndarray, max_gap: int
     return out, filled, unfilled
 
 
+def lowpass_min_frames(order: int) -> int:
+    """The fewest samples a run needs for `lowpass`: more than filtfilt's padding, 3 x the
+    Butterworth's order + 1 coefficients."""
+    return 3 * (order + 1) + 1
+
+
 def lowpass(track: np.ndarray, fps: float, cutoff_hz: float, order: int
             ) -> tuple[np.ndarray, bool]:
-    """Zero-phase Butterworth on each valid run long enough for filtfilt; returns (track, ran)."""
+    """Zero-phase Butterworth on each valid run of at least `lowpass_min_frames(order)`
+    samples (shorter runs are left as they are); returns (track, ran)."""
     if cutoff_hz <= 0 or cutoff_hz >= fps / 2:
         return track, False
     # imported here: scipy.signal takes about 0.5 s to import, which `pipeline` does in the
@@ -241,7 +254,7 @@ def lowpass(track: np.ndarray, fps: float, cutoff_hz: float, order: int
     from scipy.signal import butter, filtfilt
 
     b, a = butter(order, cutoff_hz / (fps / 2))
-    min_length = 3 * max(len(a), len(b)) + 1
+    min_length = lowpass_min_frames(order)
     out = track.copy()
     ran = False
     for start, stop in _valid_runs(track):
@@ -320,27 +333,31 @@ def joint_angles(sequence: SkeletonSequence) -> pd.DataFrame:
 
 def angular_velocities(angles: pd.DataFrame) -> pd.DataFrame:
     """d(angle)/dt in deg/s for every `*_deg` column (columns renamed `*_deg_per_s`), against the
-    `time_s` column (so a variable-frame-rate clip's own frame times)."""
+    `time_s` column (so a variable-frame-rate clip's own frame times); NaN (unknown) with fewer
+    than `MIN_GRADIENT_FRAMES` frames."""
     time_s = angles["time_s"].to_numpy(float)
     out = {"time_s": time_s}
     for column in angles.columns:
         if column.endswith("_deg"):
             values = angles[column].to_numpy(float)
             out[column.replace("_deg", "_deg_per_s")] = (
-                np.gradient(values, time_s) if len(values) > 1 else np.zeros_like(values))
+                np.gradient(values, time_s) if len(values) >= MIN_GRADIENT_FRAMES
+                else np.full_like(values, np.nan))
     return pd.DataFrame(out)
 
 
 # ----- handedness ------------------------------------------------------------------------------
 def wrist_speeds(sequence: SkeletonSequence) -> dict[str, np.ndarray]:
-    """Per side, (T,) wrist speed relative to the pelvis, in torso lengths per second."""
+    """Per side, (T,) wrist speed relative to the pelvis, in torso lengths per second; NaN
+    (unknown) with fewer than `MIN_GRADIENT_FRAMES` frames."""
     scale = sequence.torso_length()
     pelvis = sequence.joint_xy("pelvis")
     speeds = {}
     for side in SIDES:
         rel = (sequence.joint_xy(f"{side}_wrist") - pelvis) / scale
         speeds[side] = (np.linalg.norm(np.gradient(rel, 1.0 / sequence.fps, axis=0), axis=1)
-                        if sequence.n_frames > 1 else np.zeros(sequence.n_frames))
+                        if sequence.n_frames >= MIN_GRADIENT_FRAMES
+                        else np.full(sequence.n_frames, np.nan))
     return speeds
 
 

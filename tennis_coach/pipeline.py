@@ -447,8 +447,8 @@ def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video
 
 
 def write_pose_outputs(result: PoseResult, outputs: OutputSet, stem: str) -> dict[str, str]:
-    """Keypoints (JSON, CSV), angles CSV with velocities, and the angle plot, into `outputs`;
-    returns their final paths."""
+    """Keypoints (JSON, CSV), angles CSV with velocities, and the angle plot (none for a clip
+    too short for curves, `short_clip_warning`), into `outputs`; returns their final paths."""
     from tennis_coach.report.angles_plot import plot_angles
 
     names = {key: f"{stem}{suffix}" for key, suffix in POSE_OUTPUTS.items()}
@@ -458,10 +458,12 @@ def write_pose_outputs(result: PoseResult, outputs: OutputSet, stem: str) -> dic
     table = result.angles.merge(result.velocities, on="time_s")
     table.insert(0, "frame", result.cleaned.frame_index)  # the source video's frame numbers
     write_atomic(outputs.path(names["angles_csv"]), table.to_csv(index=False, float_format="%.3f"))
-    plot_angles(result.angles, result.handedness, outputs.path(names["angles_png"]),
-                title=plot_title(stem))
-    return {key: str(outputs.final(names[key])) for key in
-            ("keypoints_json", "keypoints_csv", "raw_keypoints_json", "angles_csv", "angles_png")}
+    written = ["keypoints_json", "keypoints_csv", "raw_keypoints_json", "angles_csv"]
+    if short_clip_warning(result.cleaned.n_frames) is None:
+        plot_angles(result.angles, result.handedness, outputs.path(names["angles_png"]),
+                    title=plot_title(stem))
+        written.append("angles_png")
+    return {key: str(outputs.final(names[key])) for key in written}
 
 
 def plot_title(text: str) -> str:
@@ -482,11 +484,20 @@ def detection_warning(n_detected: int, n_frames: int,
     return None
 
 
+def short_clip_warning(n_frames: int) -> str | None:
+    """The warning for a clip too short for velocities and curves over time (one frame)."""
+    if n_frames >= kinematics.MIN_GRADIENT_FRAMES:
+        return None
+    return (f"{n_frames} frame: too short for angular velocities and the angle plot (at least "
+            f"{kinematics.MIN_GRADIENT_FRAMES} frames): keypoints and angles only")
+
+
 def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "input": str(clip), "frames": result.raw.n_frames, "fps": result.raw.fps,
         "frames_with_skeleton": int(result.raw.detected().sum()),
-        "warning": detection_warning(int(result.raw.detected().sum()), result.raw.n_frames),
+        "warning": (detection_warning(int(result.raw.detected().sum()), result.raw.n_frames)
+                    or short_clip_warning(result.raw.n_frames)),
         "handedness": result.handedness, "cleaning": asdict(result.report),
         "cleaning_summary": (ALREADY_CLEANED if result.raw.cleaned else result.report.summary()),
         "files": files,

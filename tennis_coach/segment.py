@@ -13,7 +13,9 @@ right-handed sequence:
   `min_separation_s` from a higher stroke, and not within `edge_margin_s` of the clip's first or
   last frame (where the filters' edges make the speed jump); its frame is the *contact* (in 2D
   the wrist's peak speed lands at or just after the ball, and at the racket's fastest point for
-  a shadow swing);
+  a shadow swing); a clip shorter than that margin on both sides of a peak
+  (`min_stroke_frames`), or with a skeleton in fewer frames, holds no stroke, and
+  `short_clip_reason` says so;
 - the motion starts at the last frame before contact where the speed is below `rest_fraction`
   of the peak (the wrist at rest), and ends at the first such frame after contact;
 - `analyze` then moves each contact to the frame the learned contact model finds most likely
@@ -38,6 +40,7 @@ from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.signal import find_peaks, peak_prominences
 
 from tennis_coach.features import body_frame, contact_frame, prepare
+from tennis_coach.kinematics import MIN_GRADIENT_FRAMES
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -142,6 +145,29 @@ def search_spans(strokes: list[Stroke], n_frames: int, fps: float,
             for contact, (lower, upper) in zip(contacts, _halfway_bounds(contacts, n_frames))]
 
 
+def min_stroke_frames(fps: float, config: SegmentConfig = SegmentConfig()) -> int:
+    """The fewest frames a clip at `fps` needs to hold a stroke: its contact is a speed peak
+    (a frame either side) at least `edge_margin_s` from both ends (`contact_frames`)."""
+    return 2 * max(int(config.edge_margin_s * fps), 1) + 1
+
+
+def short_clip_reason(sequence: SkeletonSequence, config: SegmentConfig = SegmentConfig(),
+                      real_time: bool = False) -> str | None:
+    """Why `sequence` cannot hold a stroke: fewer frames than `min_stroke_frames`, or fewer
+    with a skeleton (before cleaning fills gaps; `real_time`: its rate is a slow-motion clip's
+    real-time rate); None when it can."""
+    needed = min_stroke_frames(sequence.fps, config)
+    seen = int(sequence.detected().sum())
+    at = f"at least {needed} frames at {sequence.fps:g} fps{' in real time' if real_time else ''}"
+    if sequence.n_frames < needed:
+        n = sequence.n_frames
+        return f"{n} frame{'' if n == 1 else 's'}: too short to hold a stroke ({at})"
+    if seen < needed:
+        return (f"skeleton in {seen} of {sequence.n_frames} frames: too few to hold a stroke "
+                f"({at})")
+    return None
+
+
 def clip_span(n_frames: int, fps: float, config: SegmentConfig = SegmentConfig()
               ) -> tuple[int, int]:
     """The clip's frames [first, last] a contact may be on: not within `edge_margin_s` of its
@@ -210,7 +236,7 @@ def _smoothed_speed(prepared: SkeletonSequence, index: int, wrist: np.ndarray,
     wrist = pd.DataFrame(wrist).interpolate(limit_direction="both").fillna(0.0).to_numpy()
     window = 2 * int(config.smooth_s * fps) + 1
     wrist = median_filter(wrist, size=(window, 1), mode="nearest")
-    if len(wrist) < 2:
+    if len(wrist) < MIN_GRADIENT_FRAMES:
         return np.zeros(len(wrist))
     speed = np.linalg.norm(np.gradient(wrist, axis=0), axis=1) * fps
     return gaussian_filter1d(speed, max(config.smooth_s * fps, 1e-3), mode="nearest")
@@ -221,8 +247,11 @@ def contact_frames(speed: np.ndarray, fps: float, config: SegmentConfig) -> np.n
 
     Peaks are first filtered by height and relative prominence; then, highest first, each one
     is kept unless a kept one within `relative_window_s` is more than 1 / `min_relative_height`
-    times higher or one is within `min_separation_s`.
+    times higher or one is within `min_separation_s`. None in a clip shorter than
+    `min_stroke_frames`.
     """
+    if len(speed) < min_stroke_frames(fps, config):
+        return np.array([], dtype=int)
     peaks, _ = find_peaks(speed, height=config.min_peak_speed)
     margin = int(config.edge_margin_s * fps)
     peaks = peaks[(peaks >= margin) & (peaks < len(speed) - margin)]

@@ -16,6 +16,7 @@ from conftest import run_cli, write_video
 from tennis_coach.errors import InputError
 from tennis_coach.pipeline import PoseOptions, extract_skeleton, run_pose_command
 from tennis_coach.pose import load_keypoints
+from tennis_coach.pose.skeleton import COCO17_JOINTS
 from tennis_coach.synth import StrokeParams, render_background, render_stroke, write_clip
 
 pytest.importorskip("mediapipe")
@@ -143,6 +144,62 @@ def test_three_frame_clip(tmp_path):
     assert summary["frames"] == 3 and summary["frames_with_skeleton"] >= 2
     assert "not low-pass filtered" in summary["cleaning_summary"]
     assert Path(summary["files"]["angles_csv"]).exists()
+
+
+TOO_SHORT = "1 frame: too short to hold a stroke (at least 9 frames at 30 fps)"
+
+
+@pytest.fixture(scope="module")
+def one_frame_video(clip_dir) -> Path:
+    """A still of a player: the first frame of a rendered forehand, as a video."""
+    frames = render_stroke(StrokeParams(duration_s=0.1, size=(320, 240))).frames
+    return write_video(clip_dir / "one_frame.mp4", list(frames[:1]))
+
+
+def test_one_frame_video_analyzes_to_no_stroke_with_the_reason(tmp_path, one_frame_video):
+    result = run_cli("analyze", str(one_frame_video), "-o", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == f"tennis-coach: warning: {one_frame_video}: {TOO_SHORT}"
+    saved = json.loads((tmp_path / "out" / "one_frame.analysis.json").read_text())
+    assert saved["strokes"] == [] and saved["no_stroke_reason"] == TOO_SHORT
+
+
+def test_one_detection_coco_json_analyzes_to_no_stroke_with_the_reason(tmp_path, good_clip):
+    truth = load_keypoints(good_clip["truth"])
+    keypoints = [float(v) for name in COCO17_JOINTS for v in (*truth.joint_xy(name)[0], 0.9)]
+    path = tmp_path / "alphapose.json"
+    path.write_text(json.dumps([{"image_id": "000000.jpg", "keypoints": keypoints}]))
+    result = run_cli("analyze", str(path), "-o", str(tmp_path / "out"), "--no-correction")
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == f"tennis-coach: warning: {path}: {TOO_SHORT}"
+
+
+def test_one_frame_pose_writes_keypoints_and_angles_but_no_curves(tmp_path, one_frame_video):
+    summary = run_pose_command(one_frame_video, tmp_path / "out", PoseOptions(), progress=False)
+    assert "too short for angular velocities and the angle plot" in summary["warning"]
+    assert "angles_png" not in summary["files"] and not list((tmp_path / "out").glob("*.png"))
+    angles = pd.read_csv(summary["files"]["angles_csv"])
+    assert len(angles) == 1 and angles["right_elbow_deg"].notna().all()
+    assert angles["right_elbow_deg_per_s"].isna().all()  # unknown, not 0 deg/s
+
+
+def test_roster_row_of_a_too_short_clip_carries_the_reason(tmp_path, good_clip, capsys):
+    """The worker's record of the clip (its warning kept there, not printed), then its
+    clips.csv row (no Dask cluster to start)."""
+    from tennis_coach.evaluation.roster import load_roster
+    from tennis_coach.evaluation.synthetic import write_roster
+    from tennis_coach.evaluation.tables import clips_table
+    from tennis_coach.evaluation.tasks import BatchOptions, ClipTask
+    from tennis_coach.evaluation.worker import analyze_clip
+
+    load_keypoints(good_clip["truth"]).slice_frames(0, 1).save(tmp_path / "still.json")
+    roster = load_roster(write_roster(tmp_path / "roster.csv", [
+        {"student": "ann", "clip": "still.json", "session": "after"}]))
+    task = ClipTask("key", str(roster.entries[0].clip), BatchOptions(), None, None, None, None)
+    record = analyze_clip(task)
+    assert record["warnings"] == [f"{task.clip}: {TOO_SHORT}"] and not capsys.readouterr().err
+    row = clips_table(roster, [record], [None]).iloc[0]
+    assert (row.status, row.strokes, row.not_scored) == ("ok", 0, TOO_SHORT)
 
 
 def _write_vfr(frames: np.ndarray, path: Path) -> np.ndarray:

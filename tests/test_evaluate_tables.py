@@ -126,3 +126,11 @@ def test_clips_table_rows_and_fault_counts(roster_and_records):
     counts = tables.fault_counts(tables.stroke_table(roster, records))
     assert counts.loc["right knee", "whole_stroke"] == 4
     assert counts.loc["right elbow", "backswing"] == 4
+
+
+def test_clips_table_names_why_a_too_short_clip_has_no_stroke(roster_and_records):
+    roster, _ = roster_and_records
+    reason = "1 frame: too short to hold a stroke (at least 9 frames at 30 fps)"
+    short = {"key": "s", "status": "ok", "analysis": {"strokes": [], "no_stroke_reason": reason}}
+    clips = tables.clips_table(roster, [short, None, None, None, None], [None] * 5)
+    assert (clips.strokes[0], clips.not_scored[0]) == (0, reason)

@@ -1,6 +1,9 @@
 """Joints by name, the `cleaned` flag, and keypoint files mutated at random (hypothesis).
 
-Every reader must give a `SkeletonSequence` or raise `InputError`, whatever the file holds.
+Every reader must give a `SkeletonSequence` or raise `InputError`, whatever the file holds; a
+file cut to 0-3 frames (then perhaps mutated), or with one joint seen in only 1-2 frames, must
+give `analyze` an `InputError` or a result, without strokes and with the reason when it is too
+short to hold one.
 """
 
 from __future__ import annotations
@@ -15,10 +18,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tennis_coach.analysis import analyze
 from tennis_coach.errors import InputError
 from tennis_coach.kinematics import joint_angles
 from tennis_coach.pose import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS, CANONICAL_JOINTS, COCO17_JOINTS
+from tennis_coach.segment import min_stroke_frames
 from tennis_coach.synth import StrokeParams, render_stroke
 
 hypothesis = pytest.importorskip("hypothesis")
@@ -234,3 +239,103 @@ def test_absurd_shoulders_give_no_overflow_in_the_derived_neck():
         warnings.simplefilter("error")
         seq = SkeletonSequence.from_joint_arrays(xy, None, COCO17_JOINTS, 30.0)
     assert np.isnan(seq.joint_xy("neck")[1]).all() and np.isfinite(seq.joint_xy("neck")[0]).all()
+
+
+# ----- short files and sparse joints through `analyze` ---------------------------------------
+@pytest.fixture(scope="module")
+def models() -> dict[str, Any]:
+    """The shipped stroke, hand and contact models and reference library, loaded once."""
+    from tennis_coach.analysis import helper_models
+    from tennis_coach.classify.training import load_model
+    from tennis_coach.correction.reference import default_library_path, load_library
+
+    hands, contacts = helper_models()
+    return {"model": load_model(), "hand_model": hands, "contact_model": contacts,
+            "reference": load_library(default_library_path())}
+
+
+def _cut(data: Any, n_frames: int) -> Any:
+    """The file's first `n_frames` frames (every per-frame list of ours; a CSV keeps its header)."""
+    data = json.loads(json.dumps(data))
+    if isinstance(data, dict) and "landmarks_data" in data:
+        data["landmarks_data"] = data["landmarks_data"][:n_frames]
+        return data
+    if isinstance(data, dict):
+        return {**data, "frame_index": data["frame_index"][:n_frames],
+                "points": data["points"][:n_frames]}
+    return data[:n_frames + 1] if isinstance(data[0], list) else data[:n_frames]
+
+
+@st.composite
+def short_files(draw, data: Any) -> Any:
+    """The file cut to 0-3 frames, then mutated or not."""
+    cut = _cut(data, draw(st.integers(0, 3)))
+    return draw(mutations(cut)) if draw(st.booleans()) else cut
+
+
+def _analyzed(path: Path, models: dict[str, Any], caplog: Any) -> Any:
+    """`analyze`'s result and warnings, or None after an InputError naming the file."""
+    caplog.clear()
+    try:
+        result = analyze(path, **models)
+    except InputError as error:
+        assert str(path) in str(error)
+        return None
+    return result, [record.getMessage() for record in caplog.records]
+
+
+@pytest.mark.parametrize("name", sorted(FORMATS))
+def test_short_files_give_no_stroke_with_the_reason_or_an_input_error(
+        tmp_path_factory, truth, models, caplog, name):
+    valid = FORMATS[name](truth)
+    folder = tmp_path_factory.mktemp(f"short_{name.replace('.', '_')}")
+
+    @settings(max_examples=25, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                     HealthCheck.function_scoped_fixture])
+    @given(short_files(valid))
+    def check(data: Any) -> None:
+        path = folder / name
+        _write(path, data)
+        analyzed = _analyzed(path, models, caplog)
+        if analyzed is None:
+            return
+        result, warnings = analyzed
+        if result.n_frames < min_stroke_frames(result.fps):  # all but at a very low fps
+            assert not result.strokes and "too short to hold a stroke" in result.no_stroke_reason
+            assert f"{path}: {result.no_stroke_reason}" in warnings
+
+    check()
+
+
+@st.composite
+def sparse_joints(draw, truth: SkeletonSequence) -> SkeletonSequence:
+    """The stroke with one joint (or the whole skeleton) seen in only 1-2 of its frames."""
+    joint = draw(st.one_of(st.just("whole skeleton"), st.sampled_from(COCO17_JOINTS)))
+    seen = draw(st.lists(st.integers(0, truth.n_frames - 1), min_size=1, max_size=2,
+                         unique=True))
+    points = truth.points.copy()
+    hidden = np.ones(truth.n_frames, dtype=bool)
+    hidden[seen] = False
+    columns = slice(None) if joint == "whole skeleton" else CANONICAL_JOINTS.index(joint)
+    points[hidden, columns] = [np.nan, np.nan, 0.0]
+    return truth.replace(points=points)
+
+
+def test_joints_seen_in_one_or_two_frames_give_a_result_or_an_input_error(
+        tmp_path, models, caplog):
+    stroke = render_stroke(StrokeParams(duration_s=1.5, size=(320, 240))).truth
+
+    @settings(max_examples=20, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow,
+                                     HealthCheck.function_scoped_fixture])
+    @given(sparse_joints(stroke))
+    def check(sequence: SkeletonSequence) -> None:
+        path = sequence.save(tmp_path / "sparse.json")
+        analyzed = _analyzed(path, models, caplog)
+        if analyzed is not None and sequence.detected().sum() < min_stroke_frames(sequence.fps):
+            result, warnings = analyzed
+            assert not result.strokes and "too few to hold a stroke" in result.no_stroke_reason
+            assert f"{path}: {result.no_stroke_reason}" in warnings
+
+    check()

@@ -33,6 +33,7 @@ from tqdm import tqdm
 from tennis_coach.classify.labels import LabelledFiles, read_labelled_files
 from tennis_coach.features import frame_channels
 from tennis_coach.files import write_atomic
+from tennis_coach.kinematics import MIN_GRADIENT_FRAMES
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import (SegmentConfig, Stroke, clip_span, moved_contacts,
                                   search_spans, smoothed_speed)
@@ -56,7 +57,8 @@ def span_features(prepared: SkeletonSequence, spans: list[tuple[int, int]]
     """`frame_features` of several spans of one sequence, its channels computed once."""
     channels = np.nan_to_num(frame_channels(prepared).to_numpy(dtype=float))
     n = len(channels)
-    rates = (np.gradient(channels, axis=0) * prepared.fps if n > 1 else np.zeros_like(channels))
+    rates = (np.gradient(channels, axis=0) * prepared.fps if n >= MIN_GRADIENT_FRAMES
+             else np.zeros_like(channels))
     speed = smoothed_speed(prepared, SegmentConfig())
     shift = max(1, int(round(CONTEXT_S * prepared.fps)))
     shifted = [np.clip(np.arange(n) + step, 0, n - 1) for step in (-shift, shift)]

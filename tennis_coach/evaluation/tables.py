@@ -1,8 +1,8 @@
 """The class tables from the roster and the clips' records (pure functions of both).
 
 - `clips_table`: one row per roster entry: status, strokes found and scored, labels, scores,
-  why strokes were not scored, seconds taken (of the run that computed the clip), and the
-  clip's report page.
+  why strokes were not scored (or why none was found: a clip too short to hold one says so),
+  seconds taken (of the run that computed the clip), and the clip's report page.
 - `table1`: per student, the action-correction score: the mean over the scored strokes of the
   student's last session, the mean of each joint's score over those strokes, and the most
   frequent advice (same phase, joint and direction) with how many strokes got it.
@@ -140,11 +140,12 @@ def _scored(stroke: dict[str, Any]) -> bool:
 
 
 def _not_scored(record: dict[str, Any] | None, strokes: list[dict[str, Any]]) -> str:
-    """Why the clip's strokes were not scored (distinct reasons), or that none was found."""
+    """Why the clip's strokes were not scored (distinct reasons), or why none was found (a clip
+    too short to hold one says so)."""
     if record is None or record.get("analysis") is None:
         return ""
     if not strokes:
-        return "no stroke found"
+        return record["analysis"].get("no_stroke_reason") or "no stroke found"
     reasons = [(s["correction"]["reason"] or NO_JOINT) if s["correction"] else "no correction"
                for s in strokes if not _scored(s)]
     return "; ".join(dict.fromkeys(reasons))

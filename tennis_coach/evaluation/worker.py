@@ -3,12 +3,13 @@
 Each worker process loads the pose model once and reuses it for every clip, restarting its
 graph between clips so that each clip is seen as by a freshly loaded model (the results equal
 `tennis-coach analyze`'s); the stroke, hand and contact models are loaded once per process
-too.
+too. The clip's warnings go to its record (`warnings`), not to the worker's stderr.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import time
 from collections.abc import Iterator
@@ -16,7 +17,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from tennis_coach.errors import InputError
+from tennis_coach.errors import LOGGER, InputError
 from tennis_coach.evaluation.tasks import ClipTask
 
 _POSE_MODELS: dict[float, Any] = {}  # this process's loaded pose models, by detection confidence
@@ -26,8 +27,8 @@ POSE_LOADS = {"count": 0}
 def analyze_clip(task: ClipTask) -> dict[str, Any]:
     """The record of one clip (JSON-ready) with its report page under `report_html`.
 
-    `status` is "ok" or the clip's one-line error; `cacheable` is False for errors that are
-    not the clip's (a bug), which a rerun tries again."""
+    `status` is "ok" or the clip's one-line error; `warnings` the clip's warnings; `cacheable`
+    is False for errors that are not the clip's (a bug), which a rerun tries again."""
     from tennis_coach import pipeline
 
     _one_opencv_thread()
@@ -36,7 +37,9 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
                               "report_html": None, "cacheable": True}
     fresh_model, pipeline.pose_model = pipeline.pose_model, reused_pose_model
     try:
-        result = _analyze(task)
+        with kept_warnings() as warnings:
+            record["warnings"] = warnings
+            result = _analyze(task)
         record["analysis"] = result.to_dict()
         record["report_html"] = _report_html(result)
         record["status"] = "ok"
@@ -51,6 +54,30 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
     record["worker_pid"] = os.getpid()
     record["pose_models_loaded"] = POSE_LOADS["count"]
     return record
+
+
+class _Messages(logging.Handler):
+    """Keeps the messages of the records it is given."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def kept_warnings() -> Iterator[list[str]]:
+    """The `tennis_coach` warnings given meanwhile, in a list instead of on stderr (a worker's
+    stderr is not the user's terminal, and the clip's row carries its reason)."""
+    handler = _Messages()
+    saved = LOGGER.handlers[:], LOGGER.propagate
+    LOGGER.handlers[:], LOGGER.propagate = [handler], False
+    try:
+        yield handler.messages
+    finally:
+        LOGGER.handlers[:], LOGGER.propagate = saved
 
 
 @lru_cache(maxsize=1)
