@@ -14,6 +14,8 @@ Each figure is printed and saved in bench/results/correction_<what>.json.
 from __future__ import annotations
 
 import argparse
+import warnings
+from collections import Counter
 import json
 import subprocess
 import sys
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.stats import spearmanr
+from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import SHARED_DATA as DATA, RESULTS  # noqa: E402
@@ -30,31 +33,45 @@ from _shared import SHARED_DATA as DATA, RESULTS  # noqa: E402
 from tennis_coach.classify.training import (block_groups, clip_number, discover,  # noqa: E402
                                             load_skeletons)
 from tennis_coach.correction.build import expert_window  # noqa: E402
+from tennis_coach.correction.chains import CHANNELS, StrokeAngles  # noqa: E402
+from tennis_coach.correction.compare import align_student  # noqa: E402
 from tennis_coach.correction.correct import correct_stroke  # noqa: E402
-from tennis_coach.correction.reference import GRID_S, build_library  # noqa: E402
-from tennis_coach.kinematics import clean  # noqa: E402
+from tennis_coach.correction.view import stroke_view  # noqa: E402
+from tennis_coach.correction.reference import (GRID_S, MIN_VIEW_EXPERTS,  # noqa: E402
+                                               StrokeWindow, build_library)
+from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.pose.sequence import SkeletonSequence  # noqa: E402
 from tennis_coach.segment import main_stroke  # noqa: E402
 from tennis_coach.analysis import helper_models, side_and_strokes  # noqa: E402
 
 CACHE = Path(".cache")
 HELPERS = helper_models()  # the shipped hand and contact models, loaded once
-FAULT_SIZES_DEG = (0, 5, 10, 20, 30)
+FAULT_SIZES_DEG = (10, 20, 30, 40, 50)
+FAULT_MIN_COST = 10.0  # points a detected fault costs
+WHOLE_FAULT_DEG = 20.0
 FAULT_JOINTS = {"knee": ("knee", ("ankle", "heel", "foot_index"), "right_knee", -1.0),
                 "hip": ("hip", ("knee", "ankle", "heel", "foot_index"), "right_hip", 1.0),
                 "elbow": ("elbow", ("wrist", "index"), "elbow", 1.0),
                 "shoulder": ("shoulder", ("elbow", "wrist", "index"), "shoulder", 1.0)}
 FAULT_PHASES = ("backswing", "forward_swing", "follow_through")
 RAMP_FRAMES = 2
-FAULT_STROKE_STRIDE = 3  # every third held-out stroke (47 of 140) keeps the run near 5 minutes
+
+
+TUNING_MAX_NUMBER = 20  # strokes7 clips n = 1..20 tune (block folds); n = 21..35 are the hold-out
+N_BLOCKS = 5
 
 
 def strokes7() -> tuple[list[str], list[int], list[SkeletonSequence], list[str]]:
+    """Every strokes7 clip: labels, block of the tuning folds (-1 for the hold-out), raw
+    skeletons, paths."""
     dataset = discover(DATA / "strokes7")
     kept, skeletons, _ = load_skeletons(dataset, CACHE, progress=False)
     numbers = np.array([clip_number(p) for p in kept.paths])
-    groups = block_groups(np.array(kept.labels), numbers, 5)
-    return list(kept.labels), list(groups), skeletons, [str(p) for p in kept.paths]
+    labels = np.array(kept.labels)
+    tuning = numbers <= TUNING_MAX_NUMBER
+    groups = np.full(len(labels), -1)
+    groups[tuning] = block_groups(labels[tuning], numbers[tuning], N_BLOCKS)
+    return list(labels), list(groups), skeletons, [str(p) for p in kept.paths]
 
 
 def prepare(skeleton: SkeletonSequence):
@@ -71,15 +88,17 @@ def reference_window(skeleton: SkeletonSequence, source: str):
     return expert_window(skeleton, source, hand_model=HELPERS[0], contact_model=HELPERS[1])
 
 
-def held_out_libraries(labels, groups, skeletons, paths):
-    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
+def held_out_libraries(labels, groups, windows, min_view_experts: int = 0
+                       ) -> dict[int, object]:
+    """Per tuning block, the library of the other tuning blocks; for the hold-out (-1), the
+    library of every tuning clip. Hold-out clips never enter a library."""
     libraries = {}
     for block in sorted(set(groups)):
         train: dict[str, list] = {}
         for label, group, window in zip(labels, groups, windows):
-            if group != block:
+            if group != block and group >= 0:
                 train.setdefault(label, []).append(window)
-        libraries[block] = build_library(train)
+        libraries[block] = build_library(train, min_view_experts=min_view_experts)
     return libraries
 
 
@@ -88,26 +107,77 @@ def score(skeleton: SkeletonSequence, label: str, library):
     return correct_stroke(prepared, stroke, label, side, library), found
 
 
-def run_experts() -> dict:
+def score_as_clean(faulted: SkeletonSequence, label: str, library, side: str, stroke):
+    """A faulted copy of a clip scored on the clean clip's hitting side and stroke (contact):
+    the fault a coach would see, cleaned as any skeleton is, without the hand and contact
+    models' second look (which would move the window under the fault)."""
+    prepared, _ = to_right_handed(clean(faulted)[0], side)
+    return correct_stroke(prepared, stroke, label, side, library)
+
+
+def expert_rows(min_view_experts: int = 0) -> list[dict]:
+    """Every strokes7 stroke scored as its true class against a library without it: the tuning
+    clips by block folds, the hold-out against the tuning clips."""
     labels, groups, skeletons, paths = strokes7()
-    libraries = held_out_libraries(labels, groups, skeletons, paths)
-    per_class: dict[str, list[float]] = {}
-    not_found = 0
-    for label, group, skeleton in zip(labels, groups, skeletons):
+    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
+    libraries = held_out_libraries(labels, groups, windows, min_view_experts)
+    rows = []
+    for label, group, skeleton, path in zip(labels, groups, skeletons, paths):
         correction, found = score(skeleton, label, libraries[group])
-        not_found += not found
-        per_class.setdefault(label, []).append(
-            correction.assessment.score if correction.scored else float("nan"))
-    table = {label: {"median": round(float(np.nanmedian(v)), 1),
-                     "p10": round(float(np.nanpercentile(v, 10)), 1), "n": len(v),
-                     "not_scored": int(np.isnan(v).sum())} for label, v in per_class.items()}
-    for label, row in table.items():
-        print(f"  {label:>9}: median {row['median']:5.1f}  10th percentile {row['p10']:5.1f}  "
-              f"({row['n']} held-out strokes, {row['not_scored']} not scored)")
-    allv = np.concatenate(list(per_class.values()))
-    print(f"  all: median {np.nanmedian(allv):.1f}, 10th percentile {np.nanpercentile(allv, 10):.1f};"
-          f" segmenter found no stroke in {not_found} clips (scored around the peak speed)")
-    return {"per_class": table, "segmenter_missed": not_found}
+        a = correction.assessment
+        rows.append({"clip": Path(path).name, "label": label,
+                     "set": "tuning" if group >= 0 else "hold-out", "found": bool(found),
+                     "score": a.score if a else None, "reason": correction.reason,
+                     "view": correction.view.view if correction.view else "unknown",
+                     "reference_view": correction.reference_view,
+                     "cells": [[c.channel, c.phase, c.z] for c in a.cells] if a else [],
+                     "first_advice_z": a.advice[0].z if a and a.advice else 0.0,
+                     "first_advice": a.advice[0].message if a and a.advice else ""})
+    return rows
+
+
+def score_table(rows: list[dict]) -> dict:
+    """Median and 10th percentile of the scores per class."""
+    table = {}
+    for label in sorted({r["label"] for r in rows}):
+        values = np.array([r["score"] if r["score"] is not None else np.nan
+                           for r in rows if r["label"] == label], dtype=float)
+        table[label] = {"median": round(float(np.nanmedian(values)), 1),
+                        "p10": round(float(np.nanpercentile(values, 10)), 1), "n": len(values),
+                        "not_scored": int(np.isnan(values).sum())}
+    return table
+
+
+def consistency(rows: list[dict]) -> dict:
+    """Strokes whose first advice lies beyond 4 spreads, how many score below 75, and
+    Spearman(score, |z| of the first advice)."""
+    scored = [r for r in rows if r["score"] is not None]
+    far = [r for r in scored if abs(r["first_advice_z"]) > 4]
+    rho = spearmanr([r["score"] for r in scored],
+                    [abs(r["first_advice_z"]) for r in scored]).statistic
+    return {"first_advice_beyond_4": len(far),
+            "of_those_below_75": sum(r["score"] < 75 for r in far),
+            "spearman_score_first_advice_z": round(float(rho), 3), "strokes": len(scored)}
+
+
+def run_experts() -> dict:
+    rows = expert_rows()
+    out: dict = {"rows": rows}
+    for name in ("tuning", "hold-out"):
+        part = [r for r in rows if r["set"] == name]
+        out[name] = {"per_class": score_table(part), "consistency": consistency(part)}
+    print("  class      tuning folds n=1..20         hold-out n=21..35 (reference: n=1..20)")
+    for label in out["tuning"]["per_class"]:
+        t, h = out["tuning"]["per_class"][label], out["hold-out"]["per_class"][label]
+        print(f"  {label:>9}: median {t['median']:5.1f} p10 {t['p10']:5.1f} ({t['n']}, "
+              f"{t['not_scored']} not scored)   median {h['median']:5.1f} p10 {h['p10']:5.1f} "
+              f"({h['n']}, {h['not_scored']} not scored)")
+    for name in ("tuning", "hold-out"):
+        c = out[name]["consistency"]
+        print(f"  {name}: {c['of_those_below_75']} of {c['first_advice_beyond_4']} strokes whose "
+              f"first advice lies beyond 4 spreads score below 75; Spearman(score, |z| of the "
+              f"first advice) {c['spearman_score_first_advice_z']} over {c['strokes']} strokes")
+    return out
 
 
 def inject(skeleton: SkeletonSequence, side: str, joint: str, frames: tuple[int, int],
@@ -155,24 +225,30 @@ def _plain(value):
     return value.item() if hasattr(value, "item") else str(value)
 
 
-def _cells(correction) -> list[tuple]:
-    return [(c.channel, c.phase, c.mean_z, c.rms_z, c.mean_deviation)
-            for c in correction.assessment.cells]
+def detected(result, clean_score: float, channel: str, phase: str, sign: float) -> dict:
+    """Is the fault among the first three advice (joint, phase, direction), does the score
+    fall by at least 10 points, and both."""
+    advice = result.assessment.advice
+    named = any(a.channel == channel and a.phase == phase and np.sign(a.deviation) == sign
+                for a in advice)
+    cost = clean_score - result.assessment.score
+    return {"named": bool(named), "cost": round(float(cost), 2),
+            "detected": bool(named and cost >= FAULT_MIN_COST)}
 
 
-def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
-    labels, groups, skeletons, paths = strokes7()
-    libraries = held_out_libraries(labels, groups, skeletons, paths)
-    cases, skipped = [], 0
-    for k, (label, group, skeleton) in enumerate(zip(labels, groups, skeletons)):
-        if k % stride:
+def fault_cases(labels, groups, skeletons, which: str) -> list[dict]:
+    """Every stroke of `which` set, every joint, main phase, direction and size of fault."""
+    libraries = held_out_libraries(labels, groups,
+                                   [reference_window(s, "") for s in skeletons])
+    cases = []
+    for label, group, skeleton in tqdm(list(zip(labels, groups, skeletons)), desc="faults"):
+        if (group < 0) != (which == "hold-out"):
             continue
         library = libraries[group]
         clean_run, _ = score(skeleton, label, library)
         if not clean_run.scored:
             continue
         prepared, side, stroke, _ = prepare(skeleton)
-        fps = prepared.fps
         for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
             if channel in clean_run.deviation.unreliable:
                 continue
@@ -180,60 +256,217 @@ def run_faults(stride: int = FAULT_STROKE_STRIDE) -> dict:
                 span = clean_run.deviation.phases.get(phase)
                 if span is None or span[1] - span[0] < 3:
                     continue
-                frames = tuple(int(round(stroke.contact + GRID_S[min(i, len(GRID_S) - 1)] * fps))
-                               for i in span)
+                frames = tuple(int(round(stroke.contact + GRID_S[min(i, len(GRID_S) - 1)]
+                                         * prepared.fps)) for i in span)
                 frames = (max(frames[0], 0), min(frames[1], skeleton.n_frames))
                 for direction in (1.0, -1.0):
-                    scores, top = [clean_run.assessment.score], {}
-                    cells = {0: _cells(clean_run)}
-                    for size in FAULT_SIZES_DEG[1:]:
+                    case = {"label": label, "joint": joint, "phase": phase,
+                            "direction": direction, "by_size": {}}
+                    for size in FAULT_SIZES_DEG:
                         faulted = inject(skeleton, side, joint, frames, size, direction)
-                        if faulted is None:
-                            break
-                        result, _ = score(faulted, label, library)
-                        if not result.scored:
-                            break
-                        scores.append(result.assessment.score)
-                        cells[size] = _cells(result)
-                        advice = result.assessment.advice
-                        first = advice[0] if advice else None
-                        top[size] = (first is not None and first.channel == channel
-                                     and first.phase == phase,
-                                     first is not None and first.channel == channel
-                                     and np.sign(first.deviation) == direction * flex_sign,
-                                     any(a.channel == channel for a in advice))
-                    if len(scores) < len(FAULT_SIZES_DEG):
-                        skipped += 1
-                        continue
-                    rho = (spearmanr(FAULT_SIZES_DEG, scores).statistic if np.ptp(scores) > 0
-                           else np.nan)
-                    cases.append({"label": label, "joint": joint, "phase": phase,
-                                  "direction": direction, "scores": scores,
-                                  "spearman": None if np.isnan(rho) else float(rho),
-                                  "top": {str(k): v for k, v in top.items()},
-                                  "channel": channel, "sign": direction * flex_sign,
-                                  "cells": cells})
+                        result = (None if faulted is None
+                                  else score_as_clean(faulted, label, library, side, stroke))
+                        if result is None or not result.scored:
+                            break  # the angle would fold through straight: no larger size
+                        case["by_size"][size] = detected(result, clean_run.assessment.score,
+                                                         channel, phase, direction * flex_sign)
+                    cases.append(case)
+    return cases
+
+
+def sensitivity_table(cases: list[dict]) -> dict:
+    """Per joint and size: share detected (named with the direction, and 10 points lost); the
+    smallest size detected in at least 90 % of the cases."""
+    table = {}
+    for joint in FAULT_JOINTS:
+        rows = {}
+        for size in FAULT_SIZES_DEG:
+            found = [c["by_size"][size] for c in cases
+                     if c["joint"] == joint and size in c["by_size"]]
+            if found:
+                rows[size] = {"cases": len(found),
+                              "named": round(float(np.mean([f["named"] for f in found])), 3),
+                              "cost_10": round(float(np.mean([f["cost"] >= FAULT_MIN_COST
+                                                              for f in found])), 3),
+                              "detected": round(float(np.mean([f["detected"] for f in found])), 3),
+                              "mean_cost": round(float(np.mean([f["cost"] for f in found])), 1)}
+        smallest = next((size for size, row in rows.items() if row["detected"] >= 0.9), None)
+        table[joint] = {"by_size": rows, "smallest_detected_deg": smallest}
+    return table
+
+
+def whole_stroke_knees(labels, groups, skeletons, which: str) -> dict:
+    """Both knees `WHOLE_FAULT_DEG` straighter in every frame: points lost, knee first."""
+    libraries = held_out_libraries(labels, groups,
+                                   [reference_window(s, "") for s in skeletons])
+    costs, first_knee = [], []
+    for label, group, skeleton in zip(labels, groups, skeletons):
+        if (group < 0) != (which == "hold-out"):
+            continue
+        clean_run, _ = score(skeleton, label, libraries[group])
+        _, side, stroke, _ = prepare(skeleton)
+        result = score_as_clean(straighter_knees(skeleton, WHOLE_FAULT_DEG), label,
+                                libraries[group], side, stroke)
+        if not (clean_run.scored and result.scored):
+            continue
+        costs.append(clean_run.assessment.score - result.assessment.score)
+        advice = result.assessment.advice
+        first_knee.append(bool(advice) and advice[0].channel in ("right_knee", "left_knee")
+                          and advice[0].deviation > 0)
+    out = {"strokes": len(costs), "median_cost": round(float(np.median(costs)), 1),
+           "share_cost_10": round(float(np.mean(np.array(costs) >= FAULT_MIN_COST)), 3),
+           "knee_first_advice": round(float(np.mean(first_knee)), 3)}
+    print(f"  both knees {WHOLE_FAULT_DEG:g} deg straighter all stroke ({which}, {out['strokes']} "
+          f"strokes): median cost {out['median_cost']} points, >= 10 points in "
+          f"{out['share_cost_10']:.0%}, a knee first in the advice in {out['knee_first_advice']:.0%}")
+    return out
+
+
+def straighter_knees(skeleton: SkeletonSequence, size_deg: float) -> SkeletonSequence:
+    """Both shanks turned about the knee towards the thigh's line by `size_deg` in every frame
+    (at most to straight): a student who does not bend."""
+    points = skeleton.points.copy()
+    names = skeleton.joint_names
+    for side in ("left", "right"):
+        hip, knee = (points[:, names.index(f"{side}_{j}"), :2] for j in ("hip", "knee"))
+        ankle = points[:, names.index(f"{side}_ankle"), :2]
+        thigh, shank = knee - hip, ankle - knee
+        cross = thigh[:, 0] * shank[:, 1] - thigh[:, 1] * shank[:, 0]
+        flexion = np.arctan2(np.abs(cross), (thigh * shank).sum(axis=1))
+        turn = -np.sign(cross) * np.minimum(np.radians(size_deg), flexion)
+        turn = np.nan_to_num(turn)
+        cos, sin = np.cos(turn), np.sin(turn)
+        for name in ("ankle", "heel", "foot_index"):
+            j = names.index(f"{side}_{name}")
+            v = points[:, j, :2] - knee
+            points[:, j, :2] = knee + np.column_stack([cos * v[:, 0] - sin * v[:, 1],
+                                                       sin * v[:, 0] + cos * v[:, 1]])
+    return skeleton.replace(points=points)
+
+
+def run_faults(which: str = "hold-out") -> dict:
+    labels, groups, skeletons, _ = strokes7()
+    cases = fault_cases(labels, groups, skeletons, which)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "correction_fault_cases.json").write_text(json.dumps(cases, default=_plain))
-    out: dict = {"cases": len(cases), "skipped_cases": skipped}
-    for size in FAULT_SIZES_DEG[1:]:
-        named = [c["top"][str(size)][0] for c in cases]
-        direction_ok = [c["top"][str(size)][1] for c in cases if c["top"][str(size)][0]]
-        cost = [c["scores"][0] - c["scores"][FAULT_SIZES_DEG.index(size)] for c in cases]
-        in_advice = float(np.mean([c["top"][str(size)][2] for c in cases]))
-        out[f"{size}deg"] = {"top_advice_names_joint_and_phase": round(float(np.mean(named)), 3),
-                             "direction_right_when_named": round(float(np.mean(direction_ok)), 3)
-                             if direction_ok else None,
-                             "mean_score_cost": round(float(np.nanmean(cost)), 2),
-                             "joint_in_any_advice": round(in_advice, 3)}
-        print(f"  {size:2d} deg: top advice names joint and phase {np.mean(named):.1%}, direction "
-              f"right when named {np.mean(direction_ok) if direction_ok else float('nan'):.1%}, "
-              f"mean score cost {np.nanmean(cost):.1f}; the joint in any of the advice {in_advice:.1%}")
-    rhos = [c["spearman"] for c in cases if c["spearman"] is not None]
-    out["median_spearman"] = round(float(np.median(rhos)), 3) if rhos else None
-    print(f"  {len(cases)} cases ({skipped} skipped: the fault would fold the angle through "
-          f"straight, or a stroke was not scored); median Spearman(size, score) "
-          f"{out['median_spearman']}")
+    (RESULTS / f"correction_fault_cases_{which}.json").write_text(json.dumps(cases, default=_plain))
+    table = sensitivity_table(cases)
+    print(f"  {which}: fault in one joint and phase, detected = among the first 3 advice with "
+          f"its phase and direction, and >= {FAULT_MIN_COST:g} points lost ({len(cases)} cases)")
+    for joint, row in table.items():
+        print(f"  {joint:>8}: smallest size detected in >= 90 %: {row['smallest_detected_deg']} "
+              f"deg; " + ", ".join(f"{size} deg {r['detected']:.0%} (named {r['named']:.0%}, "
+                                   f"-10 {r['cost_10']:.0%}, n {r['cases']})"
+                                   for size, r in row["by_size"].items()))
+    return {"set": which, "cases": len(cases), "per_joint": table,
+            "whole_stroke_knees": whole_stroke_knees(labels, groups, skeletons, which)}
+
+
+def world_angles(prepared: SkeletonSequence, side: str):
+    """`StrokeAngles` of the same channels from the 3D world landmarks, in the body's own
+    planes: joint angles between 3D segments, trunk lean in the hips' frontal plane (towards the
+    hitting side), shoulder tilt against the horizontal (hitting shoulder higher)."""
+    from tennis_coach.correction.chains import StrokeAngles
+    from tennis_coach.features import _smoothed_world
+    from tennis_coach.kinematics import KinematicsConfig
+    from tennis_coach.pose.skeleton import JOINT_INDEX
+
+    world = _smoothed_world(prepared.world_xyz, prepared.fps, KinematicsConfig())
+    known = np.isfinite(prepared.world_xyz).all(axis=(1, 2))
+
+    def at(name):
+        return world[:, JOINT_INDEX[name]]
+
+    def between(u, v):
+        cos = (u * v).sum(-1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+    up = np.array([0.0, -1.0, 0.0])
+    down = at("pelvis") - at("neck")
+    across = at("right_hip") - at("left_hip")
+    across = across - np.outer(across @ up, up)
+    across /= np.linalg.norm(across, axis=1, keepdims=True)
+    trunk = at("neck") - at("pelvis")
+    shoulders = at("right_shoulder") - at("left_shoulder")
+    level = np.linalg.norm(shoulders - np.outer(shoulders @ up, up), axis=1)
+    channels = {
+        "right_hip": between(at("right_knee") - at("right_hip"), down),
+        "right_knee": -(180 - between(at("right_ankle") - at("right_knee"),
+                                      at("right_hip") - at("right_knee"))),
+        "left_hip": between(at("left_knee") - at("left_hip"), down),
+        "left_knee": -(180 - between(at("left_ankle") - at("left_knee"),
+                                     at("left_hip") - at("left_knee"))),
+        "shoulder": between(at("right_elbow") - at("right_shoulder"), down),
+        "elbow": 180 - between(at("right_wrist") - at("right_elbow"),
+                               at("right_shoulder") - at("right_elbow")),
+        "trunk_lean": np.degrees(np.arctan2((trunk * across).sum(1), trunk @ up)),
+        "shoulder_tilt": np.degrees(np.arctan2(shoulders @ up, level)),
+    }
+    angle = np.column_stack([channels[c] for c in CHANNELS])
+    return StrokeAngles(prepared.time_s, angle, np.isfinite(angle) & known[:, None], side,
+                        source="world")
+
+
+def spread_rows(labels, groups, skeletons, source: str) -> list[dict]:
+    """Per held-out stroke of the tuning folds: its median |deviation| (deg) per channel from
+    the pooled reference and, where the fold's library has one, from the same-view reference;
+    `source` "2d" (image angles) or "3d" (`world_angles`, pooled only)."""
+    windows = []
+    for skeleton in skeletons:
+        prepared, side, stroke, _ = prepare(skeleton)
+        angles = (world_angles(prepared, side) if source == "3d"
+                  else StrokeAngles.from_skeleton(prepared, side))
+        view = stroke_view(prepared, stroke.contact).view
+        windows.append(StrokeWindow.around(angles, stroke, prepared.fps, "", view))
+    libraries = held_out_libraries(labels, groups, windows,
+                                   MIN_VIEW_EXPERTS if source == "2d" else 0)
+    rows = []
+    for label, group, window in zip(labels, groups, windows):
+        if group < 0:
+            continue
+        library = libraries[group]
+        row = {"label": label, "view": window.view}
+        for name, reference in (("pooled", library.get(label)),
+                                ("same_view", library.views.get(label, {}).get(window.view))):
+            if reference is not None:
+                deviation = np.abs(window.angle_deg - align_student(window, reference).reference_deg)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    row[name] = dict(zip(CHANNELS, np.nanmedian(deviation, axis=0)))
+        rows.append(row)
+    return rows
+
+
+def _median_table(rows: list[dict], key: str) -> dict:
+    table = {}
+    for label in sorted({r["label"] for r in rows}):
+        mine = [r[key] for r in rows if r["label"] == label and key in r]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            table[label] = {"strokes": len(mine), **{c: round(float(np.nanmedian(
+                [m[c] for m in mine])), 1) if mine else None for c in CHANNELS}}
+    return table
+
+
+def run_spreads() -> dict:
+    """Median over held-out experts (tuning folds) of their median |deviation| per joint and
+    class: pooled 2D references (every stroke), pooled vs same-view 2D on the strokes whose
+    view has a reference (>= 8 experts of it in the fold's library), pooled 3D."""
+    labels, groups, skeletons, _ = strokes7()
+    rows_2d = spread_rows(labels, groups, skeletons, "2d")
+    views = {label: dict(Counter(r["view"] for r in rows_2d if r["label"] == label))
+             for label in sorted(set(labels))}
+    both = [r for r in rows_2d if "same_view" in r]
+    out = {"views_of_tuning_clips": views,
+           "pooled_2d": _median_table(rows_2d, "pooled"),
+           "pooled_2d_where_same_view": _median_table(both, "pooled"),
+           "same_view_2d": _median_table(both, "same_view"),
+           "pooled_3d": _median_table(spread_rows(labels, groups, skeletons, "3d"), "pooled")}
+    print("  views of the tuning clips:", json.dumps(views))
+    for name in ("pooled_2d", "pooled_2d_where_same_view", "same_view_2d", "pooled_3d"):
+        print(f"  {name}:")
+        for label, row in out[name].items():
+            print(f"    {label:>9} ({row['strokes']:3d}): " + ", ".join(
+                f"{c} {row[c]}" for c in CHANNELS))
     return out
 
 
@@ -301,13 +534,14 @@ def run_invariance() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["experts", "faults", "amateurs", "invariance", "speed"])
-    parser.add_argument("--stride", type=int, default=FAULT_STROKE_STRIDE,
-                        help="faults: every STRIDE-th stroke (default 3)")
+    parser.add_argument("what", choices=["experts", "spreads", "faults", "amateurs",
+                                         "invariance", "speed"])
+    parser.add_argument("--set", default="hold-out", choices=["hold-out", "tuning"],
+                        help="faults: the strokes7 hold-out n=21..35 (default) or the tuning folds")
     args = parser.parse_args()
     if not DATA.exists():
         sys.exit(f"needs the real data in {DATA}")
-    runs = {"experts": run_experts, "faults": lambda: run_faults(args.stride),
+    runs = {"experts": run_experts, "spreads": run_spreads, "faults": lambda: run_faults(args.set),
             "amateurs": run_amateurs, "invariance": run_invariance, "speed": run_speed}
     result = runs[args.what]()
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -322,7 +556,7 @@ def run_amateurs() -> dict:
     from tennis_coach.correction.reference import load_library
     from tennis_coach.pipeline import extract_skeleton
 
-    experts = run_experts()["per_class"]
+    experts = run_experts()["hold-out"]["per_class"]
     library = load_library()
     rows = []
     for clip in sorted((DATA / "thetis_clips").glob("*.*")):
@@ -388,13 +622,13 @@ def kinect_angles(values: np.ndarray) -> np.ndarray:
 
 def kinect_auc() -> dict:
     """Amateurs vs experts on the Kinect key postures: our deviation formula (whole-stroke
-    offsets and local deviations in expert spreads, RMS with the score's tolerance) and the plain
+    offsets and local deviations in expert spreads, the score's soft maximum) and the plain
     median/MAD baseline, each sequence against its class's experts without itself."""
     from scipy.io import loadmat
     from sklearn.metrics import roc_auc_score
 
     from tennis_coach.correction.reference import SPREAD_FLOOR_DEG, spreads
-    from tennis_coach.correction.scoring import POWER, TOLERANCE_Z
+    from tennis_coach.correction.scoring import NORM_ORDER, soft_max
 
     folder = DATA / "thetis_skeleton_features"
     sets = [loadmat(folder / f"Normal_{kind}_Files.mat") for kind in ("Amateurs", "Experts")]
@@ -411,14 +645,14 @@ def kinect_auc() -> dict:
         local_spread, offset_spread = spreads(experts - median)
         deviation = angles[i] - median
         offset = np.median(deviation, axis=0)
-        z = np.concatenate([np.abs(offset / offset_spread),
-                            np.abs((deviation - offset) / local_spread).ravel()])
-        ours[i] = np.mean(z ** POWER) ** (1 / POWER)
+        z = np.concatenate([offset / offset_spread,
+                            ((deviation - offset) / local_spread).ravel()])
+        ours[i] = soft_max(z)
         mad = np.maximum(1.4826 * np.median(np.abs(experts - median), axis=0), 1e-6)
         plain[i] = np.mean(np.abs(deviation / mad))
     result = {"ours": round(float(roc_auc_score(~expert, ours)), 3),
               "plain_median_mad": round(float(roc_auc_score(~expert, plain)), 3),
-              "tolerance_z": TOLERANCE_Z, "spread_floor_deg": SPREAD_FLOOR_DEG,
+              "norm_order": NORM_ORDER, "spread_floor_deg": SPREAD_FLOOR_DEG,
               "n_amateurs": int((~expert).sum()), "n_experts": int(expert.sum())}
     print(f"  Kinect key postures, amateurs vs experts AUC: our formula {result['ours']}, plain "
           f"median/MAD {result['plain_median_mad']} ({result['n_amateurs']} amateur and "

@@ -223,7 +223,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
         angles = StrokeAngles.from_skeleton(prepared, side)
         results = [replace(result, correction=correct_stroke(
             prepared, stroke, stroke_class or result.label, side, library, correction,
-            reference_name, angles))
+            reference_name, angles, None if stroke_class else result.probabilities))
             for result, stroke in zip(results, strokes)]
     return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
@@ -459,8 +459,12 @@ def _correction_lines(correction: StrokeCorrection | None, label: str) -> list[s
         return [f"     not scored: {correction.reason}"]
     a = correction.assessment
     against = "" if correction.label == label else f", as {correction.label}"
-    lines = [f"     score {a.score:.0f}/100 ({correction.mode} mode{against}); joints: "
-             + ", ".join(f"{joint} {score:.0f}" for joint, score in a.joint_scores.items())]
+    lines = [f"     score {a.score:.0f}/100, {a.grade} ({correction.mode} mode{against})",
+             "     joints: " + ", ".join(f"{joint} {score:.0f}"
+                                      for joint, score in a.joint_scores.items())]
+    if correction.class_choice:
+        lines.append(f"     {correction.class_choice['why']}")
+    lines.append(f"     reference: {correction.reference_view}")
     lines += [f"     {item.priority}. {item.message}" for item in a.advice]
     if not a.advice:
         lines.append("     no correction needed: every joint is within the expert range")

@@ -215,6 +215,10 @@ def _build_parser() -> argparse.ArgumentParser:
         "build", help="build a reference library from class subfolders of expert clips")
     _add_dataset_arguments(build, "expert clips or keypoint files",
                            "library file to write (.json); its card goes beside it (.card.md)")
+    build.add_argument("--view-experts", type=_view_experts, default=0, metavar="N",
+                       help="also a reference per (class, camera view) with at least N experts "
+                            "of that view (N >= 8; default 0: pooled over every view only, "
+                            "which gave the smaller spreads on strokes7, docs/correction.md)")
     _add_common_options(parser)
     return parser
 
@@ -325,8 +329,24 @@ def _cmd_contact(args: argparse.Namespace) -> None:
 def _cmd_reference(args: argparse.Namespace) -> None:
     from tennis_coach.correction.build import run_build_command
 
-    command = f"tennis-coach reference build {args.data} -o {args.output}"
-    run_build_command(args.data, args.output, args.cache_dir, command, progress=not args.quiet)
+    command = f"tennis-coach reference build {args.data} -o {args.output}" + (
+        f" --view-experts {args.view_experts}" if args.view_experts else "")
+    run_build_command(args.data, args.output, args.cache_dir, command, progress=not args.quiet,
+                      view_experts=args.view_experts)
+
+
+def _view_experts(text: str) -> int:
+    """--view-experts: 0 (off) or at least `MIN_VIEW_EXPERTS`."""
+    from tennis_coach.correction.reference import MIN_VIEW_EXPERTS
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value != 0 and value < MIN_VIEW_EXPERTS:
+        raise argparse.ArgumentTypeError(f"must be 0 (off) or at least {MIN_VIEW_EXPERTS}, "
+                                         f"got {value}")
+    return value
 
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,

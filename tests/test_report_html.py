@@ -13,6 +13,7 @@ import pytest
 from tennis_coach.analysis import analyze
 from tennis_coach.cli import main
 from tennis_coach.correction.correct import StrokeCorrection
+from tennis_coach.correction.key_positions import KEY_POSITIONS, METRICS
 from tennis_coach.report.html_report import PLOT_CHAINS, report_html, write_report
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 
@@ -104,7 +105,9 @@ def test_page_has_run_details_scores_and_advice(page, result):
 def test_page_has_one_png_plot_per_chain(page):
     chains = [attrs["data-chain"] for tag, attrs in parsed(page).seen if tag == "figure"]
     assert chains == list(PLOT_CHAINS)
-    images = re.findall(r'<img alt="([^"]*)" src="data:image/png;base64,([^"]+)"', page)
+    images = [(alt, data) for alt, data in re.findall(
+        r'<img alt="([^"]*)" src="data:image/png;base64,([^"]+)"', page)
+        if alt not in KEY_POSITIONS]
     assert len(images) == len(PLOT_CHAINS)
     for (alt, data), chain in zip(images, PLOT_CHAINS):
         assert alt.startswith(chain)
@@ -147,3 +150,33 @@ def test_analyze_report_option_writes_the_page(clip_paths, tmp_path, capsys):
     page = path.read_text(encoding="utf-8")
     assert page.count("<figure") == len(PLOT_CHAINS)
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def key_thumbnails(page: str) -> dict[str, bytes]:
+    return {alt: base64.b64decode(data, validate=True) for alt, data in re.findall(
+        r'<img alt="([^"]*)" src="data:image/png;base64,([^"]+)"', page) if alt in KEY_POSITIONS}
+
+
+def test_key_positions_show_thumbnails_metrics_ranges_and_marks(page, result):
+    thumbnails = key_thumbnails(page)
+    inside = [k.position for k in result.strokes[0].correction.key_positions if k.frame is not None]
+    assert set(thumbnails) == set(inside) and "contact" in thumbnails
+    assert all(png.startswith(b"\x89PNG\r\n\x1a\n") for png in thumbnails.values())
+    assert page.count('class="keypos"') == len(KEY_POSITIONS)
+    assert page.count('<span class="swatch" style="background:') >= len(METRICS) * len(inside)
+    marks = {m.mark for k in result.strokes[0].correction.key_positions for m in k.metrics}
+    assert marks <= {"green", "amber", "red", "unknown"} and marks - {"unknown"}
+
+
+def test_report_without_video_reads_the_key_frames_from_the_clip(clip_paths, tmp_path):
+    assert main(["analyze", str(clip_paths["video"]), "-o", str(tmp_path), "--report",
+                 "--quiet", "--right-handed"]) == 0
+    [path] = tmp_path.glob("*.report.html")
+    thumbnails = key_thumbnails(path.read_text(encoding="utf-8"))
+    assert "contact" in thumbnails
+    import cv2
+    import numpy as np
+
+    image = cv2.imdecode(np.frombuffer(thumbnails["contact"], np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape[0] == 220 and image.std() > 20  # the clip's frame, not a blank canvas
+    assert not list(tmp_path.glob("*.mp4"))  # no --video asked

@@ -15,6 +15,7 @@ from typing import Any
 from tqdm import tqdm
 
 from tennis_coach.correction.chains import StrokeAngles
+from tennis_coach.correction.view import stroke_view
 from tennis_coach.correction.reference import (MIN_EXPERTS, ReferenceLibrary, StrokeWindow,
                                                build_library)
 from tennis_coach.errors import InputError
@@ -42,12 +43,14 @@ def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str 
     if contacts is not None:
         stroke = contacts.refine(prepared, [stroke], segment)[0]
     angles = StrokeAngles.from_skeleton(prepared, side)
-    return StrokeWindow.around(angles, stroke, prepared.fps, source)
+    view = stroke_view(prepared, stroke.contact).view
+    return StrokeWindow.around(angles, stroke, prepared.fps, source, view)
 
 
 def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", command: str = "",
-                      progress: bool = True) -> ReferenceLibrary:
-    """Build a library from class subfolders of expert clips; bad clips are skipped and listed."""
+                      progress: bool = True, view_experts: int = 0) -> ReferenceLibrary:
+    """Build a library from class subfolders of expert clips; bad clips are skipped and listed.
+    With `view_experts`, also a reference per (class, view) with that many experts of it."""
     from tennis_coach.analysis import helper_models
     from tennis_coach.classify.training import discover, library_versions, load_skeletons
 
@@ -69,7 +72,7 @@ def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", comman
         "clips_skipped": skipped, "classes_with_too_few_clips": too_few,
         "versions": library_versions(CARD_LIBRARIES),
     }
-    return build_library(windows, card)
+    return build_library(windows, card, view_experts)
 
 
 def _relative(path: Path, root: str | Path) -> str:
@@ -80,9 +83,9 @@ def _relative(path: Path, root: str | Path) -> str:
 
 
 def run_build_command(data: Path, output: Path, cache_dir: Path, command: str,
-                      progress: bool = True) -> ReferenceLibrary:
+                      progress: bool = True, view_experts: int = 0) -> ReferenceLibrary:
     """`tennis-coach reference build`: the library JSON and its card (markdown) beside it."""
-    library = build_from_folder(data, cache_dir, command, progress)
+    library = build_from_folder(data, cache_dir, command, progress, view_experts)
     library.save(output)
     card_path = output.with_suffix(".card.md")
     write_atomic(card_path, card_markdown(library))
@@ -101,11 +104,14 @@ def card_markdown(library: ReferenceLibrary) -> str:
              f"- source folder: `{card.get('source_folder', '')}`",
              f"- command: `{card.get('command', '')}`", f"- created: {card.get('created', '')}",
              "- versions: " + ", ".join(f"{k} {v}" for k, v in card.get("versions", {}).items()),
-             "", "| class | expert strokes | phase starts (s from contact) |", "|---|---|---|"]
+             "", "| class | expert strokes | references of one view (experts) | phase starts "
+             "(s from contact) |", "|---|---|---|---|"]
     for label in library.classes:
         ref = library.references[label]
         starts = ", ".join(f"{k} {v:+.2f}" for k, v in ref.phase_starts_s.items())
-        lines.append(f"| {label} | {len(ref.sources)} | {starts} |")
+        views = ", ".join(f"{view} ({len(r.sources)})"
+                          for view, r in library.views.get(label, {}).items()) or "none"
+        lines.append(f"| {label} | {len(ref.sources)} | {views} | {starts} |")
     skipped = card.get("clips_skipped", {})
     lines += ["", f"## Clips skipped ({len(skipped)})", ""]
     lines += [f"- `{path}`: {problem}" for path, problem in skipped.items()] or ["none"]

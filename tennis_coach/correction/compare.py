@@ -17,17 +17,17 @@ serve) is not a spike. Timing: each phase's duration in the student's time over 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from tennis_coach.correction.cells import duration_ratios
 from tennis_coach.correction.chains import CHANNELS
 from tennis_coach.correction.reference import ClassReference, StrokeWindow, align, inverse, warp
 
 MIN_VALID_FRACTION = 0.6
 SPIKE_DEG = 40.0  # a sample this far from both neighbours, the same way, is a pose glitch
 MAX_STEP_DEG = 150.0  # per 1/30 s (4500 deg/s): a line flipping or sides mixed up, not a joint
-TIMED_PHASES = ("backswing", "forward_swing", "follow_through")
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,7 @@ class Deviation:
     duration_ratio: dict[str, float]
     unreliable: dict[str, str]  # channel -> reason it is left out
     offset_spread_deg: np.ndarray  # (C,)
+    cell_scale: dict[str, float] = field(default_factory=dict)  # `cells.cell_scales`
 
     @property
     def offset_deg(self) -> np.ndarray:
@@ -80,19 +81,18 @@ def align_student(window: StrokeWindow, reference: ClassReference) -> Alignment:
     mapping = align(reference.median_deg, window.angle_deg, scale)
     back = inverse(mapping)
     spans = reference.phase_index()
-    phases, ratio = {}, {}
+    phases = {}
     for name, (start, stop) in spans.items():
         s0 = int(round(np.interp(start, np.arange(len(mapping)), mapping)))
         s1 = int(round(np.interp(stop - 1, np.arange(len(mapping)), mapping))) + 1
         phases[name] = (s0, max(s1, s0 + 1))
-        if name in TIMED_PHASES and stop - start >= 3:
-            ratio[name] = round(float((mapping[stop - 1] - mapping[start]) / (stop - 1 - start)), 3)
     return Alignment(mapping, warp(reference.median_deg, back), warp(reference.spread_deg, back),
-                     phases, ratio)
+                     phases, duration_ratios(mapping, spans))
 
 
 def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray,
-              offset_spread_deg: np.ndarray) -> Deviation:
+              offset_spread_deg: np.ndarray, cell_scale: dict[str, float] | None = None
+              ) -> Deviation:
     """Student minus target, reliable channels only."""
     student = window.angle_deg
     unreliable = unreliable_channels(student)
@@ -101,7 +101,8 @@ def deviation(window: StrokeWindow, alignment: Alignment, target_deg: np.ndarray
     for channel in unreliable:
         dev[:, CHANNELS.index(channel)] = np.nan
     return Deviation(student, target_deg, alignment.reference_deg, alignment.spread_deg, dev,
-                     alignment.phases, alignment.duration_ratio, unreliable, offset_spread_deg)
+                     alignment.phases, alignment.duration_ratio, unreliable, offset_spread_deg,
+                     dict(cell_scale or {}))
 
 
 def unreliable_channels(student_deg: np.ndarray) -> dict[str, str]:

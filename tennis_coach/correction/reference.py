@@ -18,14 +18,17 @@ from __future__ import annotations
 
 import json
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from tennis_coach.correction.cells import cell_scales, duration_ratios, raw_cells
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
+from tennis_coach.correction.key_positions import expert_ranges
+from tennis_coach.correction.view import UNKNOWN, VIEWS
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
 from tennis_coach.segment import PHASES, Stroke
@@ -39,6 +42,7 @@ CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
 TIME_NORM = np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)  # -1 start, 0 contact, 1 end
 SPREAD_FLOOR_DEG = 5.0
 MIN_EXPERTS = 3  # a sample with fewer experts behind it has no reference
+MIN_VIEW_EXPERTS = 8  # a class gets a reference of one camera view from this many experts
 DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
 REFINE_PASSES = 2
 CONTACT_HALF_WIDTH = 1  # samples either side of contact that make the `contact` phase
@@ -51,10 +55,11 @@ class StrokeWindow:
     angle_deg: np.ndarray  # (N, C)
     phase_starts_s: dict[str, float]
     source: str = ""
+    view: str = UNKNOWN  # the camera's view of the player (`correction.view`)
 
     @classmethod
-    def around(cls, angles: StrokeAngles, stroke: Stroke, fps: float, source: str = ""
-               ) -> "StrokeWindow":
+    def around(cls, angles: StrokeAngles, stroke: Stroke, fps: float, source: str = "",
+               view: str = UNKNOWN) -> "StrokeWindow":
         """Resample a stroke's angles on the grid around its contact (frame positions in angles)."""
         contact_s = stroke.contact / fps
         positions = (contact_s + GRID_S) * fps
@@ -65,7 +70,7 @@ class StrokeWindow:
             columns.append(_interp_valid(positions, frames, values))
         starts = {phase.name: round((phase.start - stroke.contact) / fps, 4)
                   for phase in stroke.phases}
-        return cls(np.column_stack(columns), starts, source)
+        return cls(np.column_stack(columns), starts, source, view)
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,10 @@ class ClassReference:
     offset_spread_deg: np.ndarray  # (C,) spread of the experts' whole-stroke offsets
     sources: tuple[str, ...] = ()
     channels: tuple[str, ...] = CHANNELS
+    view: str = ""  # "" for the pooled reference of every view
+    # key position -> metric -> the experts' [10th, 90th percentile] (`key_positions`)
+    key_ranges: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    cell_scale: dict[str, float] = field(default_factory=dict)  # `cells.cell_scales`
 
     def phase_index(self) -> dict[str, tuple[int, int]]:
         """[start, stop) grid samples of each phase of the template."""
@@ -90,7 +99,8 @@ class ClassReference:
                 "median_deg": _rounded(self.median_deg), "spread_deg": _rounded(self.spread_deg),
                 "n_experts": self.n_experts.astype(int).tolist(),
                 "offset_spread_deg": _rounded(self.offset_spread_deg[None])[0],
-                "phase_starts_s": self.phase_starts_s, "sources": list(self.sources)}
+                "phase_starts_s": self.phase_starts_s, "sources": list(self.sources),
+                "view": self.view, "key_ranges": self.key_ranges, "cell_scale": self.cell_scale}
 
     @classmethod
     def from_json_dict(cls, data: dict[str, Any]) -> "ClassReference":
@@ -113,15 +123,21 @@ class ClassReference:
                              f"positive numbers")
         starts = {str(k): float(v) for k, v in data["phase_starts_s"].items()}
         return cls(str(data["label"]), arrays["median_deg"], arrays["spread_deg"],
-                   arrays["n_experts"].astype(int), starts, offset, tuple(data.get("sources", ())))
+                   arrays["n_experts"].astype(int), starts, offset, tuple(data.get("sources", ())),
+                   view=str(data.get("view", "")),
+                   key_ranges={str(k): {str(m): [float(v) for v in r] for m, r in metrics.items()}
+                               for k, metrics in (data.get("key_ranges") or {}).items()},
+                   cell_scale={str(k): float(v) for k, v in (data.get("cell_scale") or {}).items()})
 
 
 @dataclass(frozen=True)
 class ReferenceLibrary:
-    """Class references and the card saying how they were made."""
+    """Class references (pooled over camera views), per-view ones where a class has enough
+    experts of that view, and the card saying how they were made."""
 
     references: dict[str, ClassReference]
     card: dict[str, Any] = field(default_factory=dict)
+    views: dict[str, dict[str, ClassReference]] = field(default_factory=dict)  # class -> view
 
     @property
     def classes(self) -> list[str]:
@@ -130,11 +146,24 @@ class ReferenceLibrary:
     def get(self, label: str) -> ClassReference | None:
         return self.references.get(label)
 
+    def for_view(self, label: str, view: str) -> tuple[ClassReference | None, str]:
+        """The reference of `label` filmed from `view` if the library has one, else the pooled
+        one; and why, in words."""
+        same_view = self.views.get(label, {}).get(view)
+        if same_view is not None:
+            return same_view, f"{view} view ({len(same_view.sources)} experts of that view)"
+        why = ("pooled over every view" + (" (the view is unknown)" if view not in VIEWS else
+                                            "" if not self.views else
+                                            f" (too few experts filmed from the {view} view)"))
+        return self.references.get(label), why
+
     def save(self, path: str | Path) -> Path:
         data = {"format": LIBRARY_FORMAT, "grid": {"rate_hz": RATE_HZ, "before_s": BEFORE_S,
                                                     "after_s": AFTER_S},
                 "card": self.card,
-                "references": {k: r.to_json_dict() for k, r in sorted(self.references.items())}}
+                "references": {k: r.to_json_dict() for k, r in sorted(self.references.items())},
+                "views": {k: {v: r.to_json_dict() for v, r in sorted(views.items())}
+                          for k, views in sorted(self.views.items())}}
         write_atomic(path, json.dumps(data, separators=(",", ":")))
         return Path(path)
 
@@ -160,11 +189,13 @@ class ReferenceLibrary:
         try:
             references = {str(k): ClassReference.from_json_dict(v)
                           for k, v in data["references"].items()}
+            views = {str(k): {str(v): ClassReference.from_json_dict(r) for v, r in by_view.items()}
+                     for k, by_view in (data.get("views") or {}).items()}
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise InputError(path, f"malformed reference library ({error})") from None
         if not references:
             raise InputError(path, "the reference library holds no stroke class")
-        return cls(references, dict(data.get("card") or {}))
+        return cls(references, dict(data.get("card") or {}), views)
 
 
 def default_library_path() -> Path:
@@ -251,7 +282,15 @@ def inverse(mapping: np.ndarray) -> np.ndarray:
 
 # ----- building --------------------------------------------------------------------------------
 def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassReference:
-    """The template of one class from its experts' windows (see the module docstring)."""
+    """The template of one class from its experts' windows (see the module docstring), with
+    its key-position ranges and its cell scales (each expert against the others' template)."""
+    reference = _template(label, windows)
+    return replace(reference, key_ranges=expert_ranges(windows, GRID_S),
+                   cell_scale=leave_one_out_scales(label, windows))
+
+
+def _template(label: str, windows: list[StrokeWindow]) -> ClassReference:
+    """Median template, spreads and phase starts of experts' windows (DTW-refined)."""
     stack = np.stack([w.angle_deg for w in windows])  # (K, N, C)
     template = _nanmedian(stack)
     scale = _channel_scale(stack)
@@ -275,6 +314,27 @@ def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassRefer
                           tuple(w.source for w in windows))
 
 
+def leave_one_out_scales(label: str, windows: list[StrokeWindow]) -> dict[str, float]:
+    """The scale of every cell (`cells.cell_scales`): each expert's raw cells against the
+    template of the others, as an unseen professional's would be (an expert scored against a
+    template he helped make looks closer to it than a new one does)."""
+    if len(windows) <= MIN_EXPERTS:
+        return {}
+    experts = []
+    for k, window in enumerate(windows):
+        others = _template(label, windows[:k] + windows[k + 1:])
+        scale = np.array([np.nanmedian(col) if np.isfinite(col).any() else SPREAD_FLOOR_DEG
+                          for col in others.spread_deg.T])
+        mapping = align(others.median_deg, window.angle_deg, scale)
+        spans = others.phase_index()
+        dev = warp(window.angle_deg, mapping) - others.median_deg
+        offset = _nanmedian(dev)
+        experts.append(raw_cells(dev - offset, others.spread_deg, offset,
+                                 others.offset_spread_deg, spans,
+                                 duration_ratios(mapping, spans)))
+    return cell_scales(experts)
+
+
 def spreads(deviations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local (N, C) and whole-stroke offset (C,) spreads of experts' (K, N, C) deviations.
 
@@ -293,12 +353,23 @@ def spreads(deviations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(spread, SPREAD_FLOOR_DEG), offset_spread
 
 
-def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] | None = None
-                  ) -> ReferenceLibrary:
-    """A library from expert windows grouped by class (a class needs `MIN_EXPERTS` strokes)."""
+def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] | None = None,
+                  min_view_experts: int = 0) -> ReferenceLibrary:
+    """A library from expert windows grouped by class (a class needs `MIN_EXPERTS` strokes);
+    with `min_view_experts` (at least `MIN_VIEW_EXPERTS`), also a reference per (class, view)
+    that has that many strokes."""
+    if min_view_experts and min_view_experts < MIN_VIEW_EXPERTS:
+        raise ValueError(f"min_view_experts must be 0 or at least {MIN_VIEW_EXPERTS}")
     references = {label: build_class_reference(label, items)
                   for label, items in sorted(windows.items()) if len(items) >= MIN_EXPERTS}
-    return ReferenceLibrary(references, card or {})
+    views: dict[str, dict[str, ClassReference]] = {}
+    for label in references if min_view_experts else ():
+        for view in VIEWS:
+            seen = [w for w in windows[label] if w.view == view]
+            if len(seen) >= min_view_experts:
+                views.setdefault(label, {})[view] = replace(
+                    build_class_reference(label, seen), view=view)
+    return ReferenceLibrary(references, card or {}, views)
 
 
 # ----- internals ---------------------------------------------------------------------------------

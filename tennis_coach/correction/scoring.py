@@ -1,26 +1,28 @@
-"""Action-correction scores (0-100) and ranked advice from a stroke's deviations.
+"""Action-correction scores (0-100) and ranked advice from one measure: each cell's z.
 
-Cells. For every reliable channel: a `whole_stroke` cell, its whole-stroke offset (deg) over the
-experts' offset spread (the advice's "whole stroke" sentences); and for every phase: the mean
-local deviation (the offset taken out, deg) and its mean in expert local spreads `mean_z` (what
-the advice ranks), and `rms_z`, the root mean square over the phase's known samples of the whole
-deviation (offset included) in total expert spreads, sqrt(local^2 + offset^2) (what the scores
-use, so a joint held 40 deg off for the whole stroke lowers every phase's score). For every
-timed phase: a timing cell with z = log(duration ratio) / log(`TIMING_UNIT`) (a phase 1.5 times
-the reference's length is 1 spread off).
+Cells (`cells`): per reliable channel, the whole stroke (its offset) and each phase (its local
+deviation, the offset taken out); per timed phase, its timing. Each has one signed z, its raw z
+over the scale the reference measured on its own experts for that cell, so that z reads "in
+units of what professionals do in this cell". The score and the advice both read that z. The
+offset and the local deviation do not overlap: a knee held straight all stroke long is one
+whole-stroke cell, a knee straight in one phase that phase's cell.
 
 Scores (documented in docs/correction.md):
-- cell score = 100 * exp(-(max(rms_z - `TOLERANCE_Z`, 0) / `SCALE_Z`)^2): a cell within
-  `TOLERANCE_Z` expert spreads of its target scores 100;
-- joint score = the mean of its phase cells' scores; phase score = the mean of its joints' cells;
-- stroke score = 100 * exp(-(max(D - `TOLERANCE_Z`, 0) / `SCALE_Z`)^2), where D is the power mean
-  of order `POWER` (2: the root mean square) of the phase cells' and timing cells' rms_z (the
-  whole-stroke cells are left out: the phase cells already carry the offset).
-All are bounded 0-100, deterministic, and fall as any deviation grows.
+- the stroke's deviation D = the `NORM_ORDER`-norm of all its cells' |z|, (sum |z|^p)^(1/p): never
+  below the worst cell's |z|, raised a little by the next worst ones (a soft maximum), so one
+  joint far outside the professionals' range costs points however good the rest is;
+- score = 100 * 2^(-(D / `HALF_SCORE_Z`)^`SHAPE`): 100 only without any deviation, falling from
+  the first degree (no dead zone), 90 at D = 1.75, 75 at 4, 50 at D = `HALF_SCORE_Z`; the
+  constants were set on the strokes7 tuning folds (clips n = 1..20) so that professionals the
+  library never saw score a median of 80-90 in every class and a stroke with a cell beyond 4
+  spreads scores below 75 (docs/correction.md);
+- joint score: the same on the norm of that joint's cells (whole stroke and phases); phase score:
+  the same on the norm of that phase's cells (joints and timing); cell score: on its own |z|.
+All are bounded 0-100, deterministic, and never rise as any deviation grows.
 
-Advice. Cells are ranked by |mean_z| (a consistent offset in one direction, which a student can
-correct); those over `ADVICE_MIN_Z` and `ADVICE_MIN_DEG` give up to `MAX_ADVICE` sentences with
-their numbers and the direction to correct (bend / straighten, raise / lower, earlier / later).
+Advice. Cells are ranked by |z|; those over `ADVICE_MIN_Z` and `ADVICE_MIN_DEG` give up to
+`MAX_ADVICE` sentences with their numbers and the direction to correct (bend / straighten,
+raise / lower, earlier / later).
 """
 
 from __future__ import annotations
@@ -29,17 +31,21 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from tennis_coach.correction.cells import WHOLE_STROKE, raw_cells
 from tennis_coach.correction.chains import CHANNELS, body_side
-from tennis_coach.correction.compare import TIMED_PHASES, Deviation
+from tennis_coach.correction.compare import Deviation
 
-TOLERANCE_Z = 1.0
-SCALE_Z = 4.0
-POWER = 2.0
-TIMING_UNIT = 1.5
+NORM_ORDER = 8.0
+HALF_SCORE_Z = 7.9
+SHAPE = 1.25
 ADVICE_MIN_Z = 1.0
 ADVICE_MIN_DEG = 5.0
 MAX_ADVICE = 3
-WHOLE_STROKE = "whole_stroke"
+# (lowest score, words): what a score means, from the formula (90: D <= 1.75, 75: D <= 4)
+GRADES = ((90.0, "excellent: every joint within the professionals' range"),
+          (75.0, "good: no joint more than 4 spreads outside the professionals' range"),
+          (50.0, "needs work: a joint clearly outside the professionals' range"),
+          (0.0, "major fault: a joint far outside the professionals' range"))
 PHASE_WORDS = {WHOLE_STROKE: "whole stroke", "ready": "ready position", "backswing": "backswing",
                "forward_swing": "forward swing", "contact": "contact",
                "follow_through": "follow-through"}
@@ -59,13 +65,12 @@ DIRECTION_WORDS = {
 
 @dataclass(frozen=True)
 class Cell:
-    """One channel (or `timing`) in one phase."""
+    """One channel (or `timing`) in one phase (or the whole stroke), with its one z."""
 
     channel: str
     phase: str
     mean_deviation: float  # deg, or the duration ratio for timing
-    mean_z: float
-    rms_z: float
+    z: float  # signed, in expert spreads
     score: float
 
 
@@ -94,67 +99,62 @@ class Assessment:
     cells: list[Cell]
     advice: list[Advice]
     not_scored: dict[str, str]  # channel -> why it was left out
+    grade: str = ""  # the score in a coach's words (`grade_of`)
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def cell_score(rms_z: float) -> float:
-    return round(100.0 * float(np.exp(-(max(rms_z - TOLERANCE_Z, 0.0) / SCALE_Z) ** 2)), 1)
+def score_of(deviation_z: float) -> float:
+    """100 * 2^(-(D / `HALF_SCORE_Z`)^`SHAPE`), rounded to 0.1: 100 at D = 0, 50 at
+    `HALF_SCORE_Z`."""
+    return round(100.0 * 2.0 ** (-(max(deviation_z, 0.0) / HALF_SCORE_Z) ** SHAPE), 1)
+
+
+def soft_max(z: list[float] | np.ndarray) -> float:
+    """The `NORM_ORDER`-norm of the |z|: at least the largest, raised by the next largest."""
+    values = np.abs(np.asarray(z, dtype=float))
+    return float(np.sum(values ** NORM_ORDER) ** (1.0 / NORM_ORDER)) if values.size else 0.0
 
 
 def cells_of(dev: Deviation) -> list[Cell]:
-    """Every (channel, phase) cell with known samples, then the timing cells."""
-    z, deg = dev.z, dev.local_deg
-    offset_z = dev.offset_deg / dev.offset_spread_deg
-    total_z = dev.deviation_deg / np.hypot(dev.spread_deg, dev.offset_spread_deg)
-    cells = []
-    for c, channel in enumerate(CHANNELS):
-        if np.isfinite(offset_z[c]):
-            cells.append(Cell(channel, WHOLE_STROKE, round(float(dev.offset_deg[c]), 2),
-                              round(float(offset_z[c]), 3), round(abs(float(offset_z[c])), 3),
-                              cell_score(abs(float(offset_z[c])))))
-        for phase, (start, stop) in dev.phases.items():
-            known = np.isfinite(z[start:stop, c])
-            if known.sum() == 0 or known.mean() < 0.5:
-                continue
-            rms = float(np.sqrt(np.mean(total_z[start:stop, c][known] ** 2)))
-            cells.append(Cell(channel, phase, round(float(np.nanmean(deg[start:stop, c])), 2),
-                              round(float(np.mean(z[start:stop, c][known])), 3), round(rms, 3),
-                              cell_score(rms)))
-    for phase in TIMED_PHASES:
-        ratio = dev.duration_ratio.get(phase)
-        if ratio and ratio > 0:
-            tz = float(np.log(ratio) / np.log(TIMING_UNIT))
-            cells.append(Cell("timing", phase, ratio, round(tz, 3), round(abs(tz), 3),
-                              cell_score(abs(tz))))
-    return cells
+    """Every whole-stroke and (channel, phase) cell with known samples, then the timing cells,
+    each with its raw z over the reference's scale of that cell (`cells`)."""
+    return [Cell(raw.channel, raw.phase, round(raw.deviation, 3),
+                 round(raw.raw_z / dev.cell_scale.get(raw.key, 1.0), 3),
+                 score_of(abs(raw.raw_z / dev.cell_scale.get(raw.key, 1.0))))
+            for raw in raw_cells(dev.local_deg, dev.spread_deg, dev.offset_deg,
+                                 dev.offset_spread_deg, dev.phases, dev.duration_ratio)]
 
 
 def assess(dev: Deviation, handedness: str) -> Assessment:
     """Scores and ranked advice of one stroke's deviations (see the module docstring)."""
     cells = cells_of(dev)
-    phase_cells = [c for c in cells if c.channel != "timing" and c.phase != WHOLE_STROKE]
-    if not phase_cells:
+    angle_cells = [c for c in cells if c.channel != "timing"]
+    if not any(c.phase != WHOLE_STROKE for c in angle_cells):
         return Assessment(float("nan"), {}, {}, cells, [], dict(dev.unreliable))
-    rms = np.array([c.rms_z for c in cells if c.phase != WHOLE_STROKE])
-    power_mean = float(np.mean(rms ** POWER) ** (1 / POWER))
-    joints = {body_side(ch, handedness): round(float(np.mean(
-        [c.score for c in phase_cells if c.channel == ch])), 1)
-        for ch in CHANNELS if any(c.channel == ch for c in phase_cells)}
-    phases = {p: round(float(np.mean([c.score for c in phase_cells if c.phase == p])), 1)
-              for p in dev.phases if any(c.phase == p for c in phase_cells)}
-    return Assessment(cell_score(power_mean), joints, phases, cells,
-                      rank_advice(cells, handedness),
-                      {body_side(ch, handedness): why for ch, why in dev.unreliable.items()})
+    joints = {body_side(ch, handedness): score_of(soft_max(
+        [c.z for c in angle_cells if c.channel == ch]))
+        for ch in CHANNELS if any(c.channel == ch for c in angle_cells)}
+    phases = {p: score_of(soft_max([c.z for c in cells if c.phase == p]))
+              for p in dev.phases if any(c.phase == p for c in cells)}
+    score = score_of(soft_max([c.z for c in cells]))
+    return Assessment(score, joints, phases, cells, rank_advice(cells, handedness),
+                      {body_side(ch, handedness): why for ch, why in dev.unreliable.items()},
+                      grade_of(score))
+
+
+def grade_of(score: float) -> str:
+    """The score in a coach's words (`GRADES`: the first whose floor it reaches)."""
+    return next(words for floor, words in GRADES if score >= floor)
 
 
 def rank_advice(cells: list[Cell], handedness: str) -> list[Advice]:
-    """The cells with the largest consistent deviations, as sentences."""
-    ranked = sorted(cells, key=lambda c: (-abs(c.mean_z), c.channel, c.phase))
+    """The cells with the largest |z|, as sentences (the score reads the same z)."""
+    ranked = sorted(cells, key=lambda c: (-abs(c.z), c.channel, c.phase))
     advice = []
     for cell in ranked:
-        if len(advice) == MAX_ADVICE or abs(cell.mean_z) < ADVICE_MIN_Z:
+        if len(advice) == MAX_ADVICE or abs(cell.z) < ADVICE_MIN_Z:
             break
         if cell.channel != "timing" and abs(cell.mean_deviation) < ADVICE_MIN_DEG:
             continue
@@ -170,7 +170,7 @@ def _advice(priority: int, cell: Cell, handedness: str) -> Advice:
                + ("longer than the reference: make it quicker" if longer
                   else "shorter than the reference: take more time over it"))
         return Advice(priority, "timing", "timing", cell.phase, "timing", cell.mean_deviation,
-                      "x reference duration", cell.mean_z, f"{phase}: lasts {how}")
+                      "x reference duration", cell.z, f"{phase}: lasts {how}")
     joint = body_side(cell.channel, handedness)
     above, below = DIRECTION_WORDS[_kind(cell.channel)]
     state, fix = above if cell.mean_deviation > 0 else below
@@ -178,7 +178,7 @@ def _advice(priority: int, cell: Cell, handedness: str) -> Advice:
     message = (f"{phase}: {joint} {abs(cell.mean_deviation):.0f} deg {state} than the "
                f"target{joins} {fix}")
     return Advice(priority, joint, cell.channel, cell.phase, "angle", cell.mean_deviation, "deg",
-                  cell.mean_z, message)
+                  cell.z, message)
 
 
 def _kind(channel: str) -> str:

@@ -196,7 +196,7 @@ def draw_correction_frame(image: np.ndarray, result: "AnalysisResult", frame: in
         targets = {ch: overlay.target_deg_at(frame, ch) for ch in overlay.ghost_channels}
         ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, targets)
         for limb in limbs:
-            _draw_ghost(image, ghost[limb])
+            draw_ghost(image, ghost[limb])
     draw_caption(image, overlay.lines(frame, result.handedness), xy)
 
 
@@ -285,7 +285,7 @@ def _text_width_px(lines: list[tuple[str, tuple[int, int, int]]], scale: float,
                for text, _ in lines)
 
 
-def _draw_ghost(image: np.ndarray, limb: np.ndarray) -> None:
+def draw_ghost(image: np.ndarray, limb: np.ndarray) -> None:
     thickness = line_thickness(image) + 1
     for p, q in zip(limb[:-1], limb[1:]):
         cv2.line(image, _px(p), _px(q), GHOST_BGR, thickness, cv2.LINE_AA)

@@ -23,6 +23,7 @@ from tennis_coach.correction.reference import TIME_NORM
 from tennis_coach.correction.reference import GRID_S
 from tennis_coach.correction.scoring import PHASE_WORDS
 from tennis_coach.files import write_atomic
+from tennis_coach.report.key_positions import key_positions_html
 
 if TYPE_CHECKING:
     from tennis_coach.analysis import AnalysisResult, StrokeResult
@@ -57,6 +58,8 @@ border-bottom:1px solid #e4e4e4}th{background:#f4f4f4}td.num{text-align:right}
 flex-wrap:wrap}figure{margin:.5em 0}figcaption{font-weight:bold;margin-bottom:.2em}
 img{max-width:100%;height:auto}.key span{display:inline-block;margin-right:1.2em}
 .swatch{display:inline-block;width:1.6em;height:.7em;margin-right:.3em;vertical-align:middle}
+.keypositions{display:flex;gap:1em;flex-wrap:wrap}.keypos{flex:1 1 240px}
+.keypos h4{margin:.3em 0}.keypos td,.keypos th{font-size:.85em;padding:.1em .4em}
 """
 
 
@@ -71,7 +74,7 @@ def report_html(result: "AnalysisResult") -> str:
     name = Path(result.source).name
     body = [f"<h1>Stroke report: {escape(name)}</h1>", _overview(result),
             _stroke_table(result)]
-    body += [_stroke_section(stroke, result.handedness) for stroke in result.strokes]
+    body += [_stroke_section(result, stroke) for stroke in result.strokes]
     body.append(f'<p class="muted">tennis_coach {escape(__version__)}</p>')
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{escape(name)}: stroke report</title>\n<style>{STYLE}</style>\n</head>\n"
@@ -95,7 +98,7 @@ def _stroke_table(result: "AnalysisResult") -> str:
     return "<h2>Strokes</h2>\n" + _table(("stroke", "time", "class", "score"), rows)
 
 
-def _stroke_section(stroke: "StrokeResult", handedness: str) -> str:
+def _stroke_section(result: "AnalysisResult", stroke: "StrokeResult") -> str:
     title = f"#{stroke.index + 1} {stroke.label} ({stroke.probability:.0%}), {_span(stroke)}"
     parts = [f'<section id="stroke-{stroke.index + 1}">', f"<h2>{escape(title)}</h2>"]
     correction = stroke.correction
@@ -103,7 +106,8 @@ def _stroke_section(stroke: "StrokeResult", handedness: str) -> str:
         reason = "correction not run" if correction is None else correction.reason
         parts.append(f"<p><b>Not scored:</b> {escape(reason)}</p>")
     else:
-        parts += _assessment_parts(stroke, handedness)
+        parts += _assessment_parts(stroke, result.handedness)
+        parts.append(key_positions_html(result, stroke))
     parts.append("</section>")
     return "\n".join(parts)
 
@@ -113,8 +117,11 @@ def _assessment_parts(stroke: "StrokeResult", handedness: str) -> list[str]:
     a = correction.assessment
     parts = [f'<p><span class="score">{escape(_score_text(stroke))}</span> '
              f'<span class="muted">({escape(correction.mode)} mode, reference '
-             f"{escape(correction.reference or '-')})</span></p>", _score_tables(a),
-             "<h3>Advice</h3>", _advice_list(a.advice)]
+             f"{escape(correction.reference or '-')}: {escape(correction.reference_view)})"
+             "</span></p>"]
+    if correction.class_choice:
+        parts.append(f"<p><b>Class:</b> {escape(correction.class_choice['why'])}</p>")
+    parts += [_score_tables(a), "<h3>Advice</h3>", _advice_list(a.advice)]
     if a.not_scored:
         parts += ["<h3>Not scored</h3>", "<ul>" + "".join(
             f"<li><b>{escape(joint)}</b>: {escape(why)}</li>"
