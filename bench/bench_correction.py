@@ -1,19 +1,23 @@
-"""Correction and scores (issue 7): held-out experts, injected faults, amateurs, invariance, speed.
+"""Correction and scores (issues 7, 18): experts, spreads, injected faults, amateurs, invariance.
 
-    python bench/bench_correction.py experts     # held-out strokes7 blocks: scores per class
-    python bench/bench_correction.py faults      # injected faults of 5-30 deg: advice and scores
-    python bench/bench_correction.py amateurs    # THETIS clips vs held-out experts; Kinect AUC
+    python bench/bench_correction.py experts     # strokes7 professionals: tuning folds, hold-out
+    python bench/bench_correction.py spreads     # deviations per joint: pooled 2D, same view, 3D
+    python bench/bench_correction.py faults      # faults of 10-50 deg: smallest detected per joint
+    python bench/bench_correction.py amateurs    # THETIS clips vs hold-out experts; Kinect AUC
     python bench/bench_correction.py invariance  # mirrored clip, two runs identical
     python bench/bench_correction.py speed       # analyze vs pose on a 2 s clip; one correction
 
-Tuning and reporting data are the same strokes7 clips here (there is no second expert set): the
-score constants were set on the held-out-block figures of `experts`, so say so when quoting them.
-Each figure is printed and saved in bench/results/correction_<what>.json.
+The data are used as the recognition issue defines: strokes7 clips n = 1..20 are the tuning set
+(5 block folds of consecutive clip numbers, each block scored against a library of the others);
+n = 21..35 are the hold-out, scored against a library of n = 1..20, on which nothing is tuned.
+The score constants were chosen on the tuning folds of `experts`; say which set a figure comes
+from when quoting it. Each figure is printed and saved in bench/results/correction_<what>.json.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import warnings
 from collections import Counter
 import json
@@ -236,41 +240,51 @@ def detected(result, clean_score: float, channel: str, phase: str, sign: float) 
             "detected": bool(named and cost >= FAULT_MIN_COST)}
 
 
-def fault_cases(labels, groups, skeletons, which: str) -> list[dict]:
-    """Every stroke of `which` set, every joint, main phase, direction and size of fault."""
-    libraries = held_out_libraries(labels, groups,
-                                   [reference_window(s, "") for s in skeletons])
+_FAULT_STATE: dict = {}  # what the forked workers of `fault_cases` read
+
+
+def fault_cases(labels, groups, skeletons, libraries, which: str, workers: int) -> list[dict]:
+    """Every stroke of `which` set, every joint, main phase, direction and size of fault; the
+    strokes shared out over `workers` forked processes."""
+    _FAULT_STATE.update(labels=labels, groups=groups, skeletons=skeletons, libraries=libraries)
+    chosen = [k for k, group in enumerate(groups) if (group < 0) == (which == "hold-out")]
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        per_stroke = list(tqdm(pool.imap(_stroke_faults, chosen), total=len(chosen),
+                               desc="faults"))
+    return [case for cases in per_stroke for case in cases]
+
+
+def _stroke_faults(k: int) -> list[dict]:
+    """The fault cases of stroke k (`fault_cases`)."""
+    label, group = _FAULT_STATE["labels"][k], _FAULT_STATE["groups"][k]
+    skeleton, library = _FAULT_STATE["skeletons"][k], _FAULT_STATE["libraries"][group]
+    clean_run, _ = score(skeleton, label, library)
+    if not clean_run.scored:
+        return []
+    prepared, side, stroke, _ = prepare(skeleton)
     cases = []
-    for label, group, skeleton in tqdm(list(zip(labels, groups, skeletons)), desc="faults"):
-        if (group < 0) != (which == "hold-out"):
+    for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
+        if channel in clean_run.deviation.unreliable:
             continue
-        library = libraries[group]
-        clean_run, _ = score(skeleton, label, library)
-        if not clean_run.scored:
-            continue
-        prepared, side, stroke, _ = prepare(skeleton)
-        for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
-            if channel in clean_run.deviation.unreliable:
+        for phase in FAULT_PHASES:
+            span = clean_run.deviation.phases.get(phase)
+            if span is None or span[1] - span[0] < 3:
                 continue
-            for phase in FAULT_PHASES:
-                span = clean_run.deviation.phases.get(phase)
-                if span is None or span[1] - span[0] < 3:
-                    continue
-                frames = tuple(int(round(stroke.contact + GRID_S[min(i, len(GRID_S) - 1)]
-                                         * prepared.fps)) for i in span)
-                frames = (max(frames[0], 0), min(frames[1], skeleton.n_frames))
-                for direction in (1.0, -1.0):
-                    case = {"label": label, "joint": joint, "phase": phase,
-                            "direction": direction, "by_size": {}}
-                    for size in FAULT_SIZES_DEG:
-                        faulted = inject(skeleton, side, joint, frames, size, direction)
-                        result = (None if faulted is None
-                                  else score_as_clean(faulted, label, library, side, stroke))
-                        if result is None or not result.scored:
-                            break  # the angle would fold through straight: no larger size
-                        case["by_size"][size] = detected(result, clean_run.assessment.score,
-                                                         channel, phase, direction * flex_sign)
-                    cases.append(case)
+            frames = tuple(int(round(stroke.contact + GRID_S[min(i, len(GRID_S) - 1)]
+                                     * prepared.fps)) for i in span)
+            frames = (max(frames[0], 0), min(frames[1], skeleton.n_frames))
+            for direction in (1.0, -1.0):
+                case = {"clip": k, "label": label, "joint": joint, "phase": phase,
+                        "direction": direction, "by_size": {}}
+                for size in FAULT_SIZES_DEG:
+                    faulted = inject(skeleton, side, joint, frames, size, direction)
+                    result = (None if faulted is None
+                              else score_as_clean(faulted, label, library, side, stroke))
+                    if result is None or not result.scored:
+                        break  # the angle would fold through straight: no larger size
+                    case["by_size"][size] = detected(result, clean_run.assessment.score,
+                                                     channel, phase, direction * flex_sign)
+                cases.append(case)
     return cases
 
 
@@ -295,10 +309,8 @@ def sensitivity_table(cases: list[dict]) -> dict:
     return table
 
 
-def whole_stroke_knees(labels, groups, skeletons, which: str) -> dict:
+def whole_stroke_knees(labels, groups, skeletons, libraries, which: str) -> dict:
     """Both knees `WHOLE_FAULT_DEG` straighter in every frame: points lost, knee first."""
-    libraries = held_out_libraries(labels, groups,
-                                   [reference_window(s, "") for s in skeletons])
     costs, first_knee = [], []
     for label, group, skeleton in zip(labels, groups, skeletons):
         if (group < 0) != (which == "hold-out"):
@@ -344,9 +356,11 @@ def straighter_knees(skeleton: SkeletonSequence, size_deg: float) -> SkeletonSeq
     return skeleton.replace(points=points)
 
 
-def run_faults(which: str = "hold-out") -> dict:
+def run_faults(which: str = "hold-out", workers: int = 2) -> dict:
     labels, groups, skeletons, _ = strokes7()
-    cases = fault_cases(labels, groups, skeletons, which)
+    libraries = held_out_libraries(labels, groups,
+                                   [reference_window(s, "") for s in skeletons])
+    cases = fault_cases(labels, groups, skeletons, libraries, which, workers)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"correction_fault_cases_{which}.json").write_text(json.dumps(cases, default=_plain))
     table = sensitivity_table(cases)
@@ -358,7 +372,8 @@ def run_faults(which: str = "hold-out") -> dict:
                                    f"-10 {r['cost_10']:.0%}, n {r['cases']})"
                                    for size, r in row["by_size"].items()))
     return {"set": which, "cases": len(cases), "per_joint": table,
-            "whole_stroke_knees": whole_stroke_knees(labels, groups, skeletons, which)}
+            "whole_stroke_knees": whole_stroke_knees(labels, groups, skeletons, libraries,
+                                                     which)}
 
 
 def world_angles(prepared: SkeletonSequence, side: str):
@@ -538,10 +553,12 @@ def main() -> None:
                                          "invariance", "speed"])
     parser.add_argument("--set", default="hold-out", choices=["hold-out", "tuning"],
                         help="faults: the strokes7 hold-out n=21..35 (default) or the tuning folds")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="faults: processes sharing the strokes (default 2)")
     args = parser.parse_args()
     if not DATA.exists():
         sys.exit(f"needs the real data in {DATA}")
-    runs = {"experts": run_experts, "spreads": run_spreads, "faults": lambda: run_faults(args.set),
+    runs = {"experts": run_experts, "spreads": run_spreads, "faults": lambda: run_faults(args.set, args.workers),
             "amateurs": run_amateurs, "invariance": run_invariance, "speed": run_speed}
     result = runs[args.what]()
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -40,6 +40,7 @@ Segment angles are signed, counter-clockwise from the image's vertical or horizo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import pandas as pd
@@ -237,6 +238,15 @@ def fill_gaps(track: np.ndarray, max_gap: int
     return out, filled, unfilled
 
 
+@lru_cache(maxsize=64)
+def butterworth(order: int, normalised_cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+    """The low-pass's (b, a) coefficients, designed once per order and cutoff (a design costs
+    about 1 ms, and `clean` filters every coordinate of every joint)."""
+    from scipy.signal import butter
+
+    return butter(order, normalised_cutoff)
+
+
 def lowpass_min_frames(order: int) -> int:
     """The fewest samples a run needs for `lowpass`: more than filtfilt's padding, 3 x the
     Butterworth's order + 1 coefficients."""
@@ -251,9 +261,9 @@ def lowpass(track: np.ndarray, fps: float, cutoff_hz: float, order: int
         return track, False
     # imported here: scipy.signal takes about 0.5 s to import, which `pipeline` does in the
     # background while the pose model runs (`warm_imports`)
-    from scipy.signal import butter, filtfilt
+    from scipy.signal import filtfilt
 
-    b, a = butter(order, cutoff_hz / (fps / 2))
+    b, a = butterworth(order, cutoff_hz / (fps / 2))
     min_length = lowpass_min_frames(order)
     out = track.copy()
     ran = False

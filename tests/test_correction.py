@@ -276,7 +276,8 @@ def test_shipped_library_has_every_strokes7_class():
     library = load_library()
     assert library.classes == ["b_slice", "b_volley", "backhand", "f_volley", "forehand",
                                "serve", "smash"]
-    assert all(len(r.sources) == 20 for r in library.references.values())
+    assert all(len(r.sources) == 35 for r in library.references.values())  # n = 1..35
+    assert all(r.cell_scale and r.key_ranges for r in library.references.values())
 
 
 def test_a_fast_swing_is_kept_and_a_spike_or_a_flip_is_left_out():

@@ -127,7 +127,8 @@ class ClassReference:
                    view=str(data.get("view", "")),
                    key_ranges={str(k): {str(m): [float(v) for v in r] for m, r in metrics.items()}
                                for k, metrics in (data.get("key_ranges") or {}).items()},
-                   cell_scale={str(k): float(v) for k, v in (data.get("cell_scale") or {}).items()})
+                   cell_scale={str(k): float(v)
+                               for k, v in (data.get("cell_scale") or {}).items()})
 
 
 @dataclass(frozen=True)

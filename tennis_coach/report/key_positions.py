@@ -83,8 +83,9 @@ def key_position_thumbnails(result: "AnalysisResult", stroke: "StrokeResult"
         image = images.get(key.frame)
         if image is None:
             image = _canvas(xy)
+        target_deg = correction.deviation.target_deg
         targets = {channel: float(np.interp(key.time_s, GRID_S,
-                                            correction.deviation.target_deg[:, CHANNELS.index(channel)]))
+                                            target_deg[:, CHANNELS.index(channel)]))
                    for channel in GHOST_LIMBS}
         draw_skeleton(image, xy, skeleton.joint_names, result.handedness)
         ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, targets)
