@@ -167,3 +167,13 @@ def test_view_references_are_built_used_and_saved(tmp_path):
     assert not build_library({"forehand": behind}).views  # views only when asked
     with pytest.raises(ValueError):
         build_library({"forehand": behind}, min_view_experts=3)
+
+
+def test_grades_say_what_the_score_means():
+    from tennis_coach.correction.scoring import grade_of
+
+    assert grade_of(95).startswith("excellent") and grade_of(90).startswith("excellent")
+    assert grade_of(80).startswith("good") and grade_of(60).startswith("needs work")
+    assert grade_of(20).startswith("major fault")
+    assert score_of(1.75) >= 90 > score_of(1.8)  # the table of docs/correction.md
+    assert score_of(4.0) < 75 < score_of(3.9)
