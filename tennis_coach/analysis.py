@@ -125,7 +125,8 @@ class AnalysisResult:
     def summary(self) -> str:
         """A few terminal lines: one per stroke, then the file."""
         lines = [f"{Path(self.source).name}: {len(self.strokes)} stroke(s), "
-                 f"{self.handedness}-handed, {self.n_frames} frames at {self.fps:g} fps"
+                 f"{self.handedness}-handed, {self.n_frames} "
+                 f"frame{'s' if self.n_frames != 1 else ''} at {self.fps:g} fps"
                  + (f", slow motion x{self.slow_motion:g}" if self.slow_motion != 1 else "")
                  + (" (from the ball's fall)" if (self.slow_motion_estimate or {}).get("applied")
                     and self.slow_motion != 1 else "")]

@@ -339,3 +339,28 @@ def test_joints_seen_in_one_or_two_frames_give_a_result_or_an_input_error(
             assert f"{path}: {result.no_stroke_reason}" in warnings
 
     check()
+
+
+def test_coco_keypoints_not_labelled_are_missing_not_at_the_corner(tmp_path):
+    truth = render_stroke(StrokeParams(duration_s=0.5)).truth
+    detections = _coco(truth)
+    for det in detections:  # the left ankle "not labelled" (0, 0, 0) in every frame
+        k = COCO17_JOINTS.index("left_ankle")
+        det["keypoints"][3 * k:3 * k + 3] = [0.0, 0.0, 0.0]
+    path = tmp_path / "clip.coco.json"
+    path.write_text(json.dumps(detections))
+    skeleton = load_keypoints(path)
+    ankle = skeleton.joint_xy("left_ankle")
+    assert np.isnan(ankle).all()  # not a point at (0, 0)
+    assert np.isfinite(skeleton.joint_xy("right_ankle")).all()
+    assert np.isnan(joint_angles(skeleton)["left_knee_deg"]).all()
+
+
+def test_our_json_without_frames_says_so(tmp_path, truth):
+    data = truth.to_json_dict()
+    data.update(frame_index=[], points=[])
+    data.pop("time_s", None)
+    path = tmp_path / "empty.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(InputError, match="holds no frame"):
+        load_keypoints(path)

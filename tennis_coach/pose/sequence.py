@@ -237,7 +237,8 @@ class SkeletonSequence:
                        image_size: tuple[int, int] | None = None) -> "SkeletonSequence":
         """COCO-style results as AlphaPose writes them: [{"image_id", "keypoints": [x, y, s]*17}].
 
-        With several people in one image, the highest-scoring one is kept.
+        With several people in one image, the highest-scoring one is kept. A keypoint given as
+        (0, 0, 0), COCO's "not labelled", is missing (NaN), not a point at the image's corner.
         """
         data = _read_json(path)
         if not data:
@@ -254,6 +255,7 @@ class SkeletonSequence:
             if kp.shape != (len(frames), 17 * 3):
                 raise ValueError("every 'keypoints' must be a list of 17 x 3 numbers")
             kp = kp.reshape(len(frames), 17, 3)
+            kp[(kp == 0).all(axis=2), :2] = np.nan
             return cls.from_joint_arrays(kp[..., :2], kp[..., 2], COCO17_JOINTS, fps,
                                          image_size=image_size, frame_index=np.array(frames),
                                          source=str(path))
@@ -317,6 +319,8 @@ class SkeletonSequence:
             if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
                 raise ValueError("'joint_names' is not a list of names")
             frames = frame_numbers_of(data["frame_index"])
+            if len(frames) == 0:
+                raise InputError(path, "the skeleton file holds no frame")
             points = np.array(data["points"], dtype=float)
             if points.shape != (len(frames), len(names), 3):
                 raise ValueError(f"'points' must be frames x joints x 3 = "
