@@ -175,5 +175,5 @@ def test_grades_say_what_the_score_means():
     assert grade_of(95).startswith("excellent") and grade_of(90).startswith("excellent")
     assert grade_of(80).startswith("good") and grade_of(60).startswith("needs work")
     assert grade_of(20).startswith("major fault")
-    assert score_of(1.75) >= 90 > score_of(1.8)  # the table of docs/correction.md
-    assert score_of(4.0) < 75 < score_of(3.9)
+    assert score_of(1.43) >= 90 > score_of(1.5)  # the table of docs/correction.md
+    assert score_of(4.0) < 75 <= score_of(3.9)

@@ -11,11 +11,11 @@ Scores (documented in docs/correction.md):
 - the stroke's deviation D = the `NORM_ORDER`-norm of all its cells' |z|, (sum |z|^p)^(1/p): never
   below the worst cell's |z|, raised a little by the next worst ones (a soft maximum), so one
   joint far outside the professionals' range costs points however good the rest is;
-- score = 100 * 2^(-(D / `HALF_SCORE_Z`)^`SHAPE`): 100 only without any deviation, falling from
-  the first degree (no dead zone), 90 at D = 1.75, 75 at 4, 50 at D = `HALF_SCORE_Z`; the
-  constants were set on the strokes7 tuning folds (clips n = 1..20) so that professionals the
-  library never saw score a median of 80-90 in every class and a stroke with a cell beyond 4
-  spreads scores below 75 (docs/correction.md);
+- score = 100 * 2^(-D / `HALF_SCORE_Z`): 100 only without any deviation, falling from the first
+  degree (no dead zone), 90 at D = 1.43, 75 at 3.9, 50 at D = `HALF_SCORE_Z`; the constants
+  were set on the strokes7 tuning folds (clips n = 1..20) so that a stroke with a cell beyond 4
+  spreads scores below 75 and professionals the library never saw score a median of at least
+  80 in every class (docs/correction.md);
 - joint score: the same on the norm of that joint's cells (whole stroke and phases); phase score:
   the same on the norm of that phase's cells (joints and timing); cell score: on its own |z|.
 All are bounded 0-100, deterministic, and never rise as any deviation grows.
@@ -35,13 +35,12 @@ from tennis_coach.correction.cells import WHOLE_STROKE, raw_cells
 from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.correction.compare import Deviation
 
-NORM_ORDER = 8.0
-HALF_SCORE_Z = 7.9
-SHAPE = 1.25
+NORM_ORDER = 12.0
+HALF_SCORE_Z = 9.4
 ADVICE_MIN_Z = 1.0
 ADVICE_MIN_DEG = 5.0
 MAX_ADVICE = 3
-# (lowest score, words): what a score means, from the formula (90: D <= 1.75, 75: D <= 4)
+# (lowest score, words): what a score means, from the formula (90: D <= 1.43, 75: D <= 3.9)
 GRADES = ((90.0, "excellent: every joint within the professionals' range"),
           (75.0, "good: no joint more than 4 spreads outside the professionals' range"),
           (50.0, "needs work: a joint clearly outside the professionals' range"),
@@ -106,9 +105,8 @@ class Assessment:
 
 
 def score_of(deviation_z: float) -> float:
-    """100 * 2^(-(D / `HALF_SCORE_Z`)^`SHAPE`), rounded to 0.1: 100 at D = 0, 50 at
-    `HALF_SCORE_Z`."""
-    return round(100.0 * 2.0 ** (-(max(deviation_z, 0.0) / HALF_SCORE_Z) ** SHAPE), 1)
+    """100 * 2^(-D / `HALF_SCORE_Z`), rounded to 0.1: 100 at D = 0, 50 at `HALF_SCORE_Z`."""
+    return round(100.0 * 2.0 ** (-max(deviation_z, 0.0) / HALF_SCORE_Z), 1)
 
 
 def soft_max(z: list[float] | np.ndarray) -> float:
