@@ -76,9 +76,7 @@ class Deviation:
 
 def align_student(window: StrokeWindow, reference: ClassReference) -> Alignment:
     """Warp the reference onto the student's stroke (see the module docstring)."""
-    scale = np.array([np.nanmedian(col) if np.isfinite(col).any() else 10.0
-                      for col in reference.spread_deg.T])
-    mapping = align(reference.median_deg, window.angle_deg, scale)
+    mapping = align(reference.median_deg, window.angle_deg, reference.alignment_scale_deg())
     back = inverse(mapping)
     spans = reference.phase_index()
     phases = {}

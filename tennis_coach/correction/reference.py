@@ -90,6 +90,11 @@ class ClassReference:
     key_ranges: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     cell_scale: dict[str, float] = field(default_factory=dict)  # `cells.cell_scales`
 
+    def alignment_scale_deg(self) -> np.ndarray:
+        """(C,) each channel's typical spread (10 deg where unknown), weighting it in DTW."""
+        return np.array([np.nanmedian(col) if np.isfinite(col).any() else 10.0
+                         for col in self.spread_deg.T])
+
     def phase_index(self) -> dict[str, tuple[int, int]]:
         """[start, stop) grid samples of each phase of the template."""
         return phase_spans(self.phase_starts_s)
@@ -324,9 +329,7 @@ def leave_one_out_scales(label: str, windows: list[StrokeWindow]) -> dict[str, f
     experts = []
     for k, window in enumerate(windows):
         others = _template(label, windows[:k] + windows[k + 1:])
-        scale = np.array([np.nanmedian(col) if np.isfinite(col).any() else SPREAD_FLOOR_DEG
-                          for col in others.spread_deg.T])
-        mapping = align(others.median_deg, window.angle_deg, scale)
+        mapping = align(others.median_deg, window.angle_deg, others.alignment_scale_deg())
         spans = others.phase_index()
         dev = warp(window.angle_deg, mapping) - others.median_deg
         offset = _nanmedian(dev)

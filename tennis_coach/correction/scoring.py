@@ -118,11 +118,13 @@ def soft_max(z: list[float] | np.ndarray) -> float:
 def cells_of(dev: Deviation) -> list[Cell]:
     """Every whole-stroke and (channel, phase) cell with known samples, then the timing cells,
     each with its raw z over the reference's scale of that cell (`cells`)."""
-    return [Cell(raw.channel, raw.phase, round(raw.deviation, 3),
-                 round(raw.raw_z / dev.cell_scale.get(raw.key, 1.0), 3),
-                 score_of(abs(raw.raw_z / dev.cell_scale.get(raw.key, 1.0))))
-            for raw in raw_cells(dev.local_deg, dev.spread_deg, dev.offset_deg,
-                                 dev.offset_spread_deg, dev.phases, dev.duration_ratio)]
+    cells = []
+    for raw in raw_cells(dev.local_deg, dev.spread_deg, dev.offset_deg, dev.offset_spread_deg,
+                         dev.phases, dev.duration_ratio):
+        z = raw.raw_z / dev.cell_scale.get(raw.key, 1.0)
+        cells.append(Cell(raw.channel, raw.phase, round(raw.deviation, 3), round(z, 3),
+                          score_of(abs(z))))
+    return cells
 
 
 def assess(dev: Deviation, handedness: str) -> Assessment:
