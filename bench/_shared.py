@@ -9,6 +9,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
 RESULTS = ROOT / "bench" / "results"
+# strokes7 clips n = 1..20 tune (block folds); n = 21..35 are the development hold-out, on which
+# nothing is tuned (measured once through the user path, then the shipped models use all 35)
+TUNING_MAX_NUMBER = 20
 
 
 def require_shared_data() -> Path:

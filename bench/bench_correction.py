@@ -32,7 +32,7 @@ from scipy.stats import spearmanr
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _shared import SHARED_DATA as DATA, RESULTS  # noqa: E402
+from _shared import SHARED_DATA as DATA, RESULTS, TUNING_MAX_NUMBER  # noqa: E402
 
 from tennis_coach.classify.training import (block_groups, clip_number, discover,  # noqa: E402
                                             load_skeletons)
@@ -61,7 +61,6 @@ FAULT_PHASES = ("backswing", "forward_swing", "follow_through")
 RAMP_FRAMES = 2
 
 
-TUNING_MAX_NUMBER = 20  # strokes7 clips n = 1..20 tune (block folds); n = 21..35 are the hold-out
 N_BLOCKS = 5
 
 

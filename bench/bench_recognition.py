@@ -1,6 +1,10 @@
-"""Stroke recognition through the path a user runs (issue 9), on strokes7 block 5-fold CV.
+"""Stroke recognition through the path a user runs (issues 9, 19): strokes7's tuning folds and
+its development hold-out.
 
-    python bench/bench_recognition.py cv        # analyze's path vs the classifier on the true window
+    python bench/bench_recognition.py cv        # n = 1..20, block 5-fold CV: analyze's path vs
+                                                # the classifier on the true window (tuning)
+    python bench/bench_recognition.py holdout   # n = 21..35 through analyze, a model trained on
+                                                # n = 1..20 (`--model M`: that model instead)
     python bench/bench_recognition.py cv --world  # the same with the 3D channels in the features
     python bench/bench_recognition.py cv --movenet-per-class 16  # also trained on MoveNet shots
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
@@ -10,6 +14,9 @@
     python bench/bench_recognition.py label-files  # the hand and contact models' training CSVs
     python bench/bench_recognition.py slow-motion  # ball-fall factor on every clip; counts with auto
     python bench/bench_recognition.py unseen    # shipped vs 3D-channel model on THETIS and serves
+
+strokes7 clips n = 1..20 choose every constant, feature and member (`cv`); n = 21..35 are the
+development hold-out, measured once (`holdout`) and never tuned on.
 
 `cv`: for each block k (clip numbers 1-4, ..., 17-20 of every class), a model is trained as
 `tennis-coach train` does on the other blocks; every held-out clip then goes through analyze's
@@ -33,10 +40,10 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _shared import require_shared_data, save_results  # noqa: E402
+from _shared import TUNING_MAX_NUMBER, require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import (UNCERTAIN_BELOW, _classify, one_hit_per_overhead,  # noqa: E402
-                                   side_and_strokes)
+from tennis_coach.analysis import _classify, one_hit_per_overhead, side_and_strokes  # noqa: E402
+from tennis_coach.classify.confidence import is_uncertain  # noqa: E402
 from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
                                             cached_skeleton,
                                             stroke_contacts,
@@ -47,26 +54,34 @@ from tennis_coach.segment import strokes_in  # noqa: E402
 
 CACHE = Path(".cache")
 OPTIONS = TrainingOptions()
+SURE_FROM = 0.8  # issue 19: among strokes at least this sure, at least 90 % named right
 
 
-def strokes7():
-    dataset, skeletons, _ = load_skeletons(discover(require_shared_data() / "strokes7"), CACHE,
+def strokes7(part: str = "tuning"):
+    """Skeletons, labels, block-fold groups (5 blocks of the clips kept) and paths of the
+    strokes7 clips of `part`: "tuning" (n = 1..20), "hold-out" (n = 21..35) or "all"."""
+    found = discover(require_shared_data() / "strokes7")
+    tuning = found.clip_numbers <= TUNING_MAX_NUMBER
+    keep = {"tuning": tuning, "hold-out": ~tuning, "all": np.ones_like(tuning)}[part]
+    dataset, skeletons, _ = load_skeletons(found.subset(np.flatnonzero(keep)), CACHE,
                                            progress=False)
     groups = block_groups(np.array(dataset.labels), np.array(dataset.clip_numbers), 5)
     return skeletons, np.array(dataset.labels), groups, [str(p) for p in dataset.paths]
 
 
-def analyze_path(skeleton, model: StrokeModel, hands=None) -> tuple[str | None, float, int]:
-    """(label of the most confident stroke or None, its probability, strokes found); the hitting
-    side read by the hand model `hands` as `analyze` does (none: the wrist-speed side)."""
+def analyze_path(skeleton, model: StrokeModel, hands=None
+                 ) -> tuple[str | None, float, int, bool]:
+    """(label of the most confident stroke or None, its probability, strokes found, whether it is
+    uncertain); the hitting side read by the hand model `hands` as `analyze` does (none: the
+    wrist-speed side)."""
     cleaned, _ = clean(skeleton, model.feature_config.kinematics)
     _, _, strokes = side_and_strokes(skeleton, cleaned, "auto", hands)
     results = [_classify(skeleton, stroke, k, model) for k, stroke in enumerate(strokes)]
     results, _ = one_hit_per_overhead(results, strokes, cleaned.fps)
     if not results:
-        return None, 0.0, 0
+        return None, 0.0, 0, True
     best = max(results, key=lambda r: r.probability)
-    return best.label, best.probability, len(results)
+    return best.label, best.probability, len(results), is_uncertain(best.probabilities)
 
 
 def scores(truth: np.ndarray, predicted: list) -> dict:
@@ -103,6 +118,7 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
     n = len(labels)
     user, window, confidence, counts = [None] * n, [None] * n, [0.0] * n, [0] * n
+    unsure = [True] * n
     hand_labels, hand_X = _hand_training_set()
     extra_X, extra_labels = _movenet_shots() if movenet_per_class else (X[:0], labels[:0])
     rng = np.random.default_rng(0)
@@ -119,7 +135,8 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
                                             groups=np.concatenate([groups[train], extra_groups]))
         model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
         for i in np.flatnonzero(~train):
-            user[i], confidence[i], counts[i] = analyze_path(skeletons[i], model, hands)
+            user[i], confidence[i], counts[i], unsure[i] = analyze_path(skeletons[i], model,
+                                                                        hands)
             window[i] = model.classes[int(np.argmax(model.predict_proba(X[i])))]
         print(f"  block {block}: done", flush=True)
     out = {"analyze_path": scores(labels, user), "true_window": scores(labels, window),
@@ -134,9 +151,12 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
                                                                          right[found]), 3)
     out["expected_calibration_error_interval_95"] = bootstrap_interval(
         conf[found], right[found], statistic=expected_calibration_error)
-    out["uncertain"] = {"share": round(float((conf[found] < UNCERTAIN_BELOW).mean()), 3),
-                        "accuracy_when_sure": round(float(right[found & (conf >= UNCERTAIN_BELOW)]
-                                                          .mean()), 3)}
+    unsure = np.array(unsure)
+    out["uncertain"] = {"share": round(float(unsure[found].mean()), 3),
+                        "accuracy_when_sure": round(float(right[found & ~unsure].mean()), 3)}
+    sure = found & (conf >= SURE_FROM)
+    out["sure"] = {"from": SURE_FROM, "share": round(float(sure[found].mean()), 3),
+                   "right": round(float(right[sure].mean()), 3)}
     out["clips"] = [{"clip": Path(path).name, "true": str(truth), "analyze_path": found,
                      "probability": round(float(p), 3), "strokes": int(count),
                      "true_window": str(w)}
@@ -152,11 +172,118 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
               "recall " + ", ".join(f"{c} {r:.2f}" for c, r in s["recall"].items()))
     print(f"  expected calibration error {out['expected_calibration_error']} "
           f"{out['expected_calibration_error_interval_95']}; "
-          f"{out['uncertain']['share']:.0%} marked uncertain (top probability under "
-          f"{UNCERTAIN_BELOW}), accuracy of the others {out['uncertain']['accuracy_when_sure']:.3f}")
+          f"{out['uncertain']['share']:.0%} marked uncertain, accuracy of the others "
+          f"{out['uncertain']['accuracy_when_sure']:.3f}; top probability >= {SURE_FROM}: "
+          f"{out['sure']['share']:.0%}, {out['sure']['right']:.3f} right")
     print(f"  no stroke found in {out['no_stroke_found']} clips, several in "
           f"{out['several_strokes']}; median top probability right "
           f"{out['median_top_probability']['right']} vs wrong {out['median_top_probability']['wrong']}")
+    return out
+
+
+HOLDOUT_MODEL = Path("bench/results/holdout_stroke_model.skops")
+
+
+# hold-out clips whose folder class the by-eye review (bench/labels/strokes7_holdout.csv notes)
+# disputes: forehand-side volleys in b_volley, serve-like overheads in smash. The figures keep the
+# folder's class; the accuracy without these clips is printed beside them, for reading only.
+DISPUTED_BY_EYE = {**{f"b_volley{n}.mp4": "f_volley" for n in (21, 23, 24, 25, 26, 27)},
+                   **{f"smash{n}.mp4": "serve" for n in (21, 23, 31, 32, 33, 34, 35)}}
+
+
+def cmd_holdout(model_path: Path | None = None) -> dict:
+    """The development hold-out (strokes7 n = 21..35) through `tennis_coach.analyze` (the cached
+    skeleton of each clip, the shipped hand and contact models) with a stroke model trained as
+    `tennis-coach train` does on n = 1..20 only (or `model_path`); the most confident stroke
+    counts, a clip without one is wrong. Measure once: nothing may be tuned on these figures."""
+    import tennis_coach
+    from tennis_coach.classify.training import load_model, pose_cache_path
+
+    if model_path is None:
+        skeletons, labels, groups, _ = strokes7("tuning")
+        X = pair_matrix(skeletons, OPTIONS.feature_config,
+                        contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
+        estimator = OPTIONS.estimator().fit(X, labels, groups=groups)
+        StrokeModel(estimator, OPTIONS.feature_config,
+                    {"name": "strokes7 n = 1..20"}).save(HOLDOUT_MODEL)
+        model_path = HOLDOUT_MODEL
+    model = load_model(model_path)
+    _, labels, _, paths = strokes7("hold-out")
+    rows = []
+    for path, truth in zip(map(Path, paths), labels):
+        cached_skeleton(path, CACHE)
+        result = tennis_coach.analyze(pose_cache_path(path, CACHE), model, correction=None)
+        best = max(result.strokes, key=lambda s: s.probability, default=None)
+        ranked = sorted(best.probabilities.items(), key=lambda kv: -kv[1]) if best else []
+        rows.append({"clip": path.name, "true": str(truth),
+                     "predicted": best.label if best else None,
+                     "probability": round(best.probability, 3) if best else 0.0,
+                     "second": ranked[1][0] if best else None,
+                     "second_probability": round(ranked[1][1], 3) if best else 0.0,
+                     "strokes": len(result.strokes), "hand": result.handedness,
+                     "contact_frame": best.contact_frame if best else None,
+                     "uncertain": best.uncertain if best else True})
+    table = pd.DataFrame(rows)
+    out = {"model": str(model_path), "clips": len(table),
+           "analyze_path": scores(labels, list(table.predicted))}
+    right = (table.predicted == table["true"]).to_numpy()
+    conf = table.probability.to_numpy()
+    sure = conf >= SURE_FROM
+    out["expected_calibration_error"] = round(expected_calibration_error(conf, right), 3)
+    out["expected_calibration_error_interval_95"] = bootstrap_interval(
+        conf, right, statistic=expected_calibration_error)
+    out["sure"] = {"from": SURE_FROM, "share": round(float(sure.mean()), 3),
+                   "right": round(float(right[sure].mean()), 3) if sure.any() else None}
+    out["uncertain_share"] = round(float(table.uncertain.mean()), 3)
+    out["accuracy_when_not_uncertain"] = round(float(right[~table.uncertain.to_numpy()].mean()), 3)
+    out["no_stroke_found"] = int((table.strokes == 0).sum())
+    out["several_strokes"] = int((table.strokes > 1).sum())
+    out["confusion"] = pd.crosstab(table["true"], table.predicted.fillna("none")).to_dict()
+    undisputed = ~table["clip"].isin(list(DISPUTED_BY_EYE)).to_numpy()
+    out["without_disputed"] = {"clips": int(undisputed.sum()),
+                               **scores(labels[undisputed],
+                                        list(table.predicted[undisputed]))}
+    out["disputed_predicted"] = {clip: table.predicted[table["clip"] == clip].item()
+                                 for clip in DISPUTED_BY_EYE}
+    out.update(_holdout_labels_check(table))
+    out["clips_found"] = table.to_dict("records")
+    s = out["analyze_path"]
+    print(f"  hold-out n=21..35 through analyze ({len(table)} clips): 7 classes "
+          f"{s['accuracy']:.3f} {s['accuracy_interval_95']}, 5 families "
+          f"{s['family_accuracy']:.3f} {s['family_accuracy_interval_95']}; recall "
+          + ", ".join(f"{c} {r:.2f}" for c, r in s["recall"].items()))
+    print(f"  ECE {out['expected_calibration_error']} "
+          f"{out['expected_calibration_error_interval_95']}; top probability >= {SURE_FROM}: "
+          f"{out['sure']['share']:.0%} of strokes, {out['sure']['right']} right; uncertain "
+          f"{out['uncertain_share']:.0%} (the others {out['accuracy_when_not_uncertain']:.3f} "
+          f"right); no stroke {out['no_stroke_found']}"
+          f", several {out['several_strokes']}")
+    print(pd.crosstab(table["true"], table.predicted.fillna("none")).to_string())
+    w = out["without_disputed"]
+    print(f"  without the {len(DISPUTED_BY_EYE)} clips whose class the by-eye review disputes "
+          f"(reading only): 7 classes {w['accuracy']:.3f}, 5 families {w['family_accuracy']:.3f}"
+          f"; recall " + ", ".join(f"{c} {r:.2f}" for c, r in w["recall"].items()))
+    print(f"  the disputed clips were named: {out['disputed_predicted']}")
+    return out
+
+
+def _holdout_labels_check(table: pd.DataFrame) -> dict:
+    """Hitting hand and contact frame against the by-eye labels of the hold-out, if made."""
+    labels = LABELS / "strokes7_holdout.csv"
+    if not labels.is_file():
+        print(f"  {labels}: no by-eye labels yet (hand and contact not checked)")
+        return {}
+    merged = table.rename(columns={"contact_frame": "found_contact"}).merge(
+        pd.read_csv(labels), on="clip")
+    hand_ok = merged.hand == merged.hitting_hand
+    off = (merged.found_contact - merged.contact_frame).abs()
+    out = {"labelled": len(merged), "hand_right": round(float(hand_ok.mean()), 3),
+           "hand_wrong": merged["clip"][~hand_ok].tolist()}
+    if off.notna().any():
+        out["contact_within_3_frames"] = round(float((off <= CONTACT_TOLERANCE_FRAMES).mean()), 3)
+    print(f"  by-eye labels ({len(merged)} clips): hitting hand right in {hand_ok.mean():.1%}"
+          + (f", contact within {CONTACT_TOLERANCE_FRAMES} frames in "
+             f"{out['contact_within_3_frames']:.1%}" if off.notna().any() else ""))
     return out
 
 
@@ -226,7 +353,7 @@ def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: 
 
 
 def cmd_segment() -> dict:
-    skeletons, labels, groups, paths = strokes7()
+    skeletons, labels, groups, paths = strokes7("all")
     counts = np.array([len(strokes_in(to_right_handed(clean(s)[0])[0])) for s in skeletons])
     out = {"strokes7_exactly_one": round(float((counts == 1).mean()), 3),
            "strokes7_none": int((counts == 0).sum()), "strokes7_several": int((counts > 1).sum()),
@@ -377,10 +504,12 @@ LEFT_HANDED_MATCHES = ("nadal",)  # keypoints_movenet: the other matches' player
 
 def hand_label_table(data: Path) -> pd.DataFrame:
     """file (relative to the shared data folder), hitting_hand, group of every hand-labelled
-    stroke: the by-eye labels of strokes7 (groups: the CV blocks of clip numbers) and serves, and
+    stroke: the by-eye labels of strokes7 (groups: blocks of 4 clip numbers; the hold-out's
+    n = 21..35 were added after the hold-out was measured with the model trained without them)
+    and serves, and
     keypoints_movenet's forehand, backhand and serve shots (groups: matches)."""
     rows = []
-    for name in ("strokes7_contacts.csv", "strokes7_hands.csv"):
+    for name in ("strokes7_contacts.csv", "strokes7_hands.csv", "strokes7_holdout.csv"):
         for row in pd.read_csv(LABELS / name).to_dict("records"):
             block = (int(re.search(r"(\d+)\.", row["clip"]).group(1)) - 1) // 4
             rows.append((f"strokes7/{row['class']}/{row['clip']}", row["hitting_hand"],
@@ -401,7 +530,10 @@ CONTACT_LABELS = LABELS / "contacts_training.csv"
 def contact_label_table() -> pd.DataFrame:
     """file (relative to the shared data folder), contact_frame, group of the by-eye contacts
     the contact model is trained on: the 105 strokes7 clips of `strokes7_contacts_more.csv`
-    (the 35 of `strokes7_contacts.csv` and the serves are kept for measuring)."""
+    (the 35 of `strokes7_contacts.csv` and the serves are kept for measuring; retrained with the
+    hold-out's 105 contacts added, its leave-one-block-out figure stayed the same, 83.3 % within
+    3 frames against 82.9 %, and it placed the rendered strokes' contacts differently, so the
+    shipped one was kept)."""
     rows = []
     for row in pd.read_csv(LABELS / "strokes7_contacts_more.csv").to_dict("records"):
         block = (int(re.search(r"(\d+)\.", row["clip"]).group(1)) - 1) // 4
@@ -484,13 +616,15 @@ def cmd_hands() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["cv", "segment", "grid", "labels", "hands",
+    parser.add_argument("what", choices=["cv", "holdout", "segment", "grid", "labels", "hands",
                                          "label-files", "slow-motion", "unseen"])
     parser.add_argument("--world", action="store_true",
                         help="cv: the stroke model also reads the 3D channels "
                              "(FeatureConfig.world)")
     parser.add_argument("--movenet-per-class", type=int, default=0, metavar="N",
                         help="cv: also train on N keypoints_movenet shots per shared class")
+    parser.add_argument("--model", type=Path, default=None,
+                        help="holdout: this stroke model instead of one trained on n = 1..20")
     args = parser.parse_args()
     if (args.world or args.movenet_per_class) and args.what != "cv":
         parser.error("--world and --movenet-per-class go with cv")
@@ -501,7 +635,8 @@ def main() -> None:
         name += "_world"
     if args.movenet_per_class:
         name += f"_movenet_{args.movenet_per_class}"
-    commands = {"cv": lambda: cmd_cv(args.movenet_per_class), "segment": cmd_segment,
+    commands = {"cv": lambda: cmd_cv(args.movenet_per_class),
+                "holdout": lambda: cmd_holdout(args.model), "segment": cmd_segment,
                 "grid": cmd_grid, "labels": cmd_labels, "hands": cmd_hands,
                 "label-files": cmd_label_files, "slow-motion": cmd_slow_motion,
                 "unseen": cmd_unseen}

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tennis_coach.classify.confidence import is_uncertain, likeliest, ranked, uncertain_text
 from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.config import CorrectionConfig
 from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
@@ -47,7 +48,6 @@ if TYPE_CHECKING:
     from tennis_coach.correction.correct import StrokeCorrection
 
 FORK_POSE = True  # run a video's pose in a forked process while this one loads the models
-UNCERTAIN_BELOW = 0.5  # a stroke whose top class probability is lower is marked uncertain
 OVERHEADS = ("serve", "smash")
 # Nobody hits two overheads this close (real seconds between contacts): the ball must fly to the
 # other side and back. Closer ones are one serve or smash found twice, its toss and take-back
@@ -75,14 +75,20 @@ class StrokeResult:
 
     @property
     def uncertain(self) -> bool:
-        """The top class is less than `UNCERTAIN_BELOW` sure."""
-        return self.probability < UNCERTAIN_BELOW
+        """The stroke model is unsure of the class (`classify.confidence.is_uncertain`)."""
+        return is_uncertain(self.probabilities)
+
+    @property
+    def likeliest(self) -> list[tuple[str, float]]:
+        """The two likeliest classes with their probabilities."""
+        return likeliest(self.probabilities)
 
     def to_dict(self) -> dict[str, Any]:
         from tennis_coach.correction.correct import correction_dict
 
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "correction"}
         out["uncertain"] = self.uncertain
+        out["likeliest"] = [{"class": name, "probability": p} for name, p in self.likeliest]
         out["correction"] = None if self.correction is None else correction_dict(self.correction)
         return out
 
@@ -131,11 +137,10 @@ class AnalysisResult:
                  + (" (from the ball's fall)" if (self.slow_motion_estimate or {}).get("applied")
                     and self.slow_motion != 1 else "")]
         for s in self.strokes:
-            top = sorted(s.probabilities.items(), key=lambda kv: -kv[1])[:3]
+            top = ", ".join(f"{name} {p:.0%}" for name, p in ranked(s.probabilities)[:3])
             lines.append(f"  #{s.index + 1} {s.start_s:6.2f}-{s.end_s:6.2f} s (contact "
-                         f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}"
-                         + (" (uncertain)" if s.uncertain else "") + "   ("
-                         + ", ".join(f"{name} {p:.0%}" for name, p in top) + ")")
+                         f"{s.contact_s:.2f} s): {s.label} {s.probability:.0%}   ("
+                         + (uncertain_text(s.probabilities) if s.uncertain else top) + ")")
             lines += _correction_lines(s.correction, s.label)
         return "\n".join(lines)
 

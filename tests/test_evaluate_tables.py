@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from tennis_coach.evaluation import tables
+from tennis_coach.evaluation.api import ClassEvaluation
 from tennis_coach.evaluation.roster import Roster, RosterEntry, session_order
 from tennis_coach.evaluation.teaching import session_change, teaching_effect
 
@@ -40,6 +41,23 @@ def test_session_change_without_a_shared_class_has_a_reason_not_a_number():
     assert change.effect is None and "no stroke class scored in both" in change.reason
     empty = session_change(_strokes([]), _strokes([("forehand", 80.0)]), ("pre", "post"))
     assert empty.effect is None and "no stroke scored in session 'pre'" in empty.reason
+
+
+def test_classes_that_differ_show_the_models_probabilities_and_a_hint(tmp_path):
+    before = _strokes([("b_slice", 50.0), ("b_slice", 60.0)]).assign(probability=[0.55, 0.65])
+    after = _strokes([("forehand", 80.0)]).assign(probability=[0.81])
+    change = session_change(before, after, ("before", "after"))
+    assert change.reason == ("no stroke class scored in both sessions (before: b_slice 60%; "
+                             "after: forehand 81%)")
+    table2 = pd.DataFrame({"reason": [change.reason, ""]})
+    clips = pd.DataFrame({"status": ["ok"], "line": [2], "clip": ["a.mp4"]})
+    run = ClassEvaluation(pd.DataFrame({"student": ["ann", "bob"]}), table2, clips,
+                          pd.DataFrame(columns=["quantity", "n", "mean", "sd", "min", "max"]),
+                          pd.DataFrame(), tmp_path)
+    hint = [line for line in run.describe().splitlines() if line.startswith("hint:")]
+    assert len(hint) == 1 and "1 student(s)" in hint[0] and "`stroke` column" in hint[0]
+    table2.loc[0, "reason"] = ""
+    assert "hint:" not in run.describe()
 
 
 def _advice(phase, joint, deviation, z, message):

@@ -9,7 +9,8 @@ import pytest
 
 from tennis_coach.correction.chains import CHANNELS
 from tennis_coach.correction.compare import Deviation
-from tennis_coach.correction.correct import correct_stroke, correction_dict, likely_classes
+from tennis_coach.classify.confidence import is_uncertain, likely_classes, uncertain_text
+from tennis_coach.correction.correct import correct_stroke, correction_dict
 from tennis_coach.correction.reference import (CONTACT_INDEX, GRID_S, ReferenceLibrary,
                                                build_library)
 from tennis_coach.correction.scoring import HALF_SCORE_Z, assess, score_of, soft_max
@@ -141,11 +142,23 @@ def test_unsure_stroke_is_scored_against_the_class_it_matches_best(two_class_lib
 
 
 def test_likely_classes_follow_the_thresholds(two_class_library):
-    assert likely_classes({"forehand": 0.65, "b_slice": 0.35}, two_class_library) == ["forehand"]
-    assert likely_classes({"forehand": 0.7, "b_slice": 0.55}, two_class_library) == [
+    allowed = two_class_library.classes
+    assert likely_classes({"forehand": 0.65, "b_slice": 0.35}, allowed) == ["forehand"]
+    assert likely_classes({"forehand": 0.7, "b_slice": 0.55}, allowed) == [
         "forehand", "b_slice"]  # within the margin
-    assert likely_classes({"forehand": 0.55, "b_slice": 0.1}, two_class_library) == [
+    assert likely_classes({"forehand": 0.55, "b_slice": 0.1}, allowed) == [
         "forehand", "b_slice"]  # unsure: the two likeliest
+    # a class without a reference is never tried
+    assert likely_classes({"serve": 0.5, "forehand": 0.45, "b_slice": 0.05}, allowed) == [
+        "forehand", "b_slice"]
+
+
+def test_one_uncertainty_rule_for_every_output():
+    assert not is_uncertain({"forehand": 0.65, "b_slice": 0.35})
+    assert is_uncertain({"forehand": 0.59, "b_slice": 0.1})  # top under 0.6
+    assert is_uncertain({"forehand": 0.62, "b_slice": 0.45})  # second within 0.2
+    assert uncertain_text({"forehand": 0.62, "b_slice": 0.45, "serve": 0.03}) == \
+        "uncertain: forehand 62% or b_slice 45%"
 
 
 def test_view_references_are_built_used_and_saved(tmp_path):

@@ -2,9 +2,9 @@
 
 The reference is the class's reference of the stroke's camera view when the library has one
 (`ReferenceLibrary.for_view`), else the pooled one. When the stroke model is unsure of the class
-(top probability under `UNSURE_BELOW`, or the second within `UNSURE_MARGIN` of it) and the caller
+(`classify.confidence.is_uncertain`: the rule the terminal and the tables use too) and the caller
 did not name the class, the stroke is aligned to each likely class's reference (those within
-`UNSURE_MARGIN` of the top, at least two) and scored against the one it matches best: the
+`UNCERTAIN_MARGIN` of the top, at least two) and scored against the one it matches best: the
 smallest root mean square of (student - reference) / spread after dynamic time warping.
 """
 
@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from tennis_coach.classify.confidence import likely_classes
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
 from tennis_coach.correction.compare import Deviation, align_student, deviation
 from tennis_coach.correction.key_positions import KeyPosition, key_positions, key_times_s
@@ -26,9 +27,6 @@ from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import Stroke
 
 MIN_WINDOW_FRACTION = 0.5  # of the grid that must lie inside the clip with a skeleton
-UNSURE_BELOW = 0.6
-UNSURE_MARGIN = 0.2
-MAX_CANDIDATES = 3
 
 
 @dataclass(frozen=True)
@@ -60,7 +58,7 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
     """Score one stroke of a cleaned, right-handed sequence against its class reference;
     with the stroke model's `probabilities`, against the likely class it matches best when the
     model is unsure (see the module docstring)."""
-    candidates = likely_classes(probabilities, library) if probabilities else []
+    candidates = likely_classes(probabilities, library.classes) if probabilities else []
     if len(candidates) < 2:
         return _correct_as(prepared, stroke, label, handedness, library, config,
                            reference_name, angles)
@@ -77,19 +75,6 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
               "why": f"the stroke model is unsure ({shares}): scored as {best}, the reference "
                      f"it matches best after time warping"}
     return replace(tried[best], class_choice=choice)
-
-
-def likely_classes(probabilities: dict[str, float], library: ReferenceLibrary) -> list[str]:
-    """The classes worth trying when the model is unsure (else only the top one)."""
-    ranked = sorted((name for name in probabilities if library.get(name) is not None),
-                    key=lambda name: -probabilities[name])
-    if len(ranked) < 2:
-        return ranked
-    top, second = probabilities[ranked[0]], probabilities[ranked[1]]
-    if top >= UNSURE_BELOW and top - second >= UNSURE_MARGIN:
-        return ranked[:1]
-    near = [name for name in ranked if top - probabilities[name] <= UNSURE_MARGIN]
-    return (near if len(near) >= 2 else ranked[:2])[:MAX_CANDIDATES]
 
 
 def _match_distance(correction: StrokeCorrection) -> float:

@@ -23,6 +23,7 @@ import pandas as pd
 from tennis_coach.errors import InputError
 from tennis_coach.evaluation.roster import Roster, load_roster
 from tennis_coach.evaluation.store import ClipStore
+from tennis_coach.evaluation.teaching import CLASSES_DIFFER
 from tennis_coach.evaluation.tasks import BatchOptions, ClipTask, clip_task, describe
 from tennis_coach.files import OutputSet, check_output_dir, output_stem
 
@@ -62,6 +63,11 @@ class ClassEvaluation:
                              f"max {row.max:g} (n = {row.n})")
         lines += [f"  failed: {row.line} {row.clip}: {row.status}"
                   for row in self.clips[~ok].itertuples()]
+        mixed = self.table2.reason.fillna("").str.startswith(CLASSES_DIFFER)
+        if mixed.any():
+            lines.append(f"hint: {mixed.sum()} student(s) got different stroke classes in their "
+                         "two sessions (Table 2's reason); a `stroke` column in the roster names "
+                         "each clip's class")
         lines.append(f"wrote {self.outdir / TABLE_FILES['table1']}, "
                      f"{TABLE_FILES['table2']}, {TABLE_FILES['clips']}, "
                      f"{TABLE_FILES['summary']}, plots and {self.report}")

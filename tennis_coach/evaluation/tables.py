@@ -1,6 +1,7 @@
 """The class tables from the roster and the clips' records (pure functions of both).
 
 - `clips_table`: one row per roster entry: status, strokes found and scored, labels, scores,
+  the strokes the stroke model is unsure of (with their two likeliest classes),
   why strokes were not scored (or why none was found: a clip too short to hold one says so),
   seconds taken (of the run that computed the clip), and the clip's report page.
 - `table1`: per student, the action-correction score: the mean over the scored strokes of the
@@ -20,12 +21,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from tennis_coach.classify.confidence import is_uncertain, uncertain_text
 from tennis_coach.evaluation.roster import Roster, RosterEntry
 from tennis_coach.evaluation.teaching import session_change
 
 NO_JOINT = "no score: every joint was left out"
-STROKE_COLUMNS = ["student", "session", "line", "clip", "label", "score", "joint_scores",
-                  "advice"]
+STROKE_COLUMNS = ["student", "session", "line", "clip", "label", "probability", "uncertain",
+                  "score", "joint_scores", "advice"]
 
 
 def clips_table(roster: Roster, records: list[dict[str, Any] | None],
@@ -41,6 +43,8 @@ def clips_table(roster: Roster, records: list[dict[str, Any] | None],
                      "labels": ";".join(s["correction"]["label"] if s["correction"]
                                         else s["label"] for s in strokes),
                      "scores": ";".join(f"{s['correction']['score']:.1f}" for s in scored),
+                     "uncertain": ";".join(f"#{k + 1} {uncertain_text(_probabilities(s))}"
+                                           for k, s in enumerate(strokes) if _uncertain(s)),
                      "not_scored": _not_scored(record, strokes),
                      "time_s": None if record is None else record.get("elapsed_s"),
                      "report": report or ""})
@@ -50,7 +54,9 @@ def clips_table(roster: Roster, records: list[dict[str, Any] | None],
 def stroke_table(roster: Roster, records: list[dict[str, Any] | None]) -> pd.DataFrame:
     """One row per scored stroke of the roster."""
     rows = [{"student": e.student, "session": e.session, "line": e.line, "clip": str(e.clip),
-             "label": s["correction"]["label"], "score": s["correction"]["score"],
+             "label": s["correction"]["label"],
+             "probability": _probabilities(s).get(s["correction"]["label"], float("nan")),
+             "uncertain": _uncertain(s), "score": s["correction"]["score"],
              "joint_scores": s["correction"]["joint_scores"],
              "advice": s["correction"]["advice"]}
             for e, record in zip(roster.entries, records) for s in _strokes(record)
@@ -130,6 +136,15 @@ def _strokes(record: dict[str, Any] | None) -> list[dict[str, Any]]:
     if record is None or record.get("analysis") is None:
         return []
     return record["analysis"]["strokes"]
+
+
+def _probabilities(stroke: dict[str, Any]) -> dict[str, float]:
+    return stroke.get("probabilities") or {}
+
+
+def _uncertain(stroke: dict[str, Any]) -> bool:
+    """The stroke model was unsure of the class (a record without probabilities: not known)."""
+    return bool(_probabilities(stroke)) and is_uncertain(_probabilities(stroke))
 
 
 def _scored(stroke: dict[str, Any]) -> bool:

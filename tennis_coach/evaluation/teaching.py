@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 SCALE_POINTS = 20.0  # a change of this many score points gives 50 + 50 tanh(1) = 88
@@ -46,6 +47,9 @@ class SessionChange:
         return None if self.before is None else teaching_effect(self.after - self.before)
 
 
+CLASSES_DIFFER = "no stroke class scored in both sessions"
+
+
 def session_change(before: pd.DataFrame, after: pd.DataFrame, names: tuple[str, str]
                    ) -> SessionChange:
     """From the scored strokes (columns `label`, `score`) of two sessions named `names`."""
@@ -56,8 +60,16 @@ def session_change(before: pd.DataFrame, after: pd.DataFrame, names: tuple[str, 
     shared = tuple(sorted(set(means[0].index) & set(means[1].index)))
     if not shared:
         return SessionChange((), None, None,
-                             f"no stroke class scored in both sessions ({names[0]}: "
-                             f"{', '.join(sorted(means[0].index))}; {names[1]}: "
-                             f"{', '.join(sorted(means[1].index))})")
+                             f"{CLASSES_DIFFER} ({names[0]}: "
+                             f"{_classes_text(before)}; {names[1]}: {_classes_text(after)})")
     return SessionChange(shared, round(float(means[0][list(shared)].mean()), 1),
                          round(float(means[1][list(shared)].mean()), 1))
+
+
+def _classes_text(strokes: pd.DataFrame) -> str:
+    """'b_slice 62%, forehand 81%': each class with the model's mean probability for it (just
+    the classes when the table has no `probability` column)."""
+    if "probability" not in strokes:
+        return ", ".join(sorted(strokes.label.unique()))
+    means = strokes.groupby("label")["probability"].mean()
+    return ", ".join(f"{label} {p:.0%}" if np.isfinite(p) else label for label, p in means.items())

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tennis_coach import __version__
+from tennis_coach.classify.confidence import uncertain_text
 from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.correction.reference import TIME_NORM
 from tennis_coach.correction.reference import GRID_S
@@ -93,13 +94,18 @@ def _overview(result: "AnalysisResult") -> str:
 def _stroke_table(result: "AnalysisResult") -> str:
     if not result.strokes:
         return "<p>No stroke found in this clip.</p>"
-    rows = [(f"#{s.index + 1}", _span(s), f"{s.label} {s.probability:.0%}", _score_text(s))
-            for s in result.strokes]
+    rows = [(f"#{s.index + 1}", _span(s), _class_text(s), _score_text(s)) for s in result.strokes]
     return "<h2>Strokes</h2>\n" + _table(("stroke", "time", "class", "score"), rows)
 
 
+def _class_text(stroke: "StrokeResult") -> str:
+    """'forehand 92%', or with the two likeliest classes when the model is unsure."""
+    return f"{stroke.label} {stroke.probability:.0%}" + (
+        f" ({uncertain_text(stroke.probabilities)})" if stroke.uncertain else "")
+
+
 def _stroke_section(result: "AnalysisResult", stroke: "StrokeResult") -> str:
-    title = f"#{stroke.index + 1} {stroke.label} ({stroke.probability:.0%}), {_span(stroke)}"
+    title = f"#{stroke.index + 1} {_class_text(stroke)}, {_span(stroke)}"
     parts = [f'<section id="stroke-{stroke.index + 1}">', f"<h2>{escape(title)}</h2>"]
     correction = stroke.correction
     if correction is None or not correction.scored:
