@@ -191,6 +191,25 @@ def _build_parser() -> argparse.ArgumentParser:
                           help="a missing clip gets its row with the reason instead of "
                                "refusing the roster")
 
+    serve = sub.add_parser(
+        "serve", help="the coach's web app: classes, clip uploads, scores, advice, progress")
+    serve.add_argument("--data", type=Path, default=Path("tennis-coach-data"),
+                       help="folder of the database and files (default ./tennis-coach-data)")
+    serve.add_argument("--port", type=int, default=8000, help="port (default 8000; 0: any free)")
+    serve.add_argument("--host", default="127.0.0.1",
+                       help="address to listen on (default 127.0.0.1: this machine only; "
+                            "another needs --token)")
+    serve.add_argument("--token", default=None,
+                       help="secret every request must carry (the printed link does)")
+    serve.add_argument("--workers", type=int, default=None,
+                       help="local worker processes analyzing clips (default: one per core)")
+    serve.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="analyze on this Dask scheduler instead of a local cluster")
+    serve.add_argument("--max-upload-mb", type=int, default=500,
+                       help="largest clip accepted (default 500 MB)")
+    serve.add_argument("--demo", action="store_true",
+                       help="add the built-in demo class of rendered clips (once)")
+
     handedness = sub.add_parser("handedness", help="the model that reads the hitting hand")
     handedness_sub = handedness.add_subparsers(dest="handedness_command", required=True)
     hands_train = handedness_sub.add_parser(
@@ -301,6 +320,16 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
     print(result.describe())
 
 
+def _cmd_serve(args: argparse.Namespace) -> None:
+    try:
+        from tennis_coach.web.server import ServeOptions, serve
+    except ImportError as error:
+        raise InputError("serve", f"the web app needs its extra ({error.name} is missing): "
+                                  "pip install -e \".[web]\"") from None
+    serve(ServeOptions(args.data, args.port, args.host, args.workers, args.scheduler,
+                       args.token, args.max_upload_mb, args.demo))
+
+
 def _cmd_handedness(args: argparse.Namespace) -> None:
     from tennis_coach.classify.handedness import train_hand_model
 
@@ -351,6 +380,7 @@ def _view_experts(text: str) -> int:
 
 COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
             "train": _cmd_train, "analyze": _cmd_analyze, "evaluate": _cmd_evaluate,
+            "serve": _cmd_serve,
             "handedness": _cmd_handedness, "contact": _cmd_contact, "reference": _cmd_reference}
 
 

@@ -12,6 +12,7 @@ import json
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from itertools import chain, islice
 from pathlib import Path
@@ -32,6 +33,9 @@ from tennis_coach.video import iter_frames, prefetch, probe
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 CROP_HIP_TOLERANCE = 0.25  # hips this far outside the crop (x its side): not the player's pose
 PRIME_FRAMES = 15  # frames read ahead to start the background model
+# Called with (frames read, total or None) as the pose model reads a clip: the web app's
+# progress bars listen here (tennis_coach/web/task.py); the terminal has its tqdm bar.
+FRAME_LISTENERS: list[Callable[[int, int | None], None]] = []
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
 MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
@@ -262,6 +266,8 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
             times.append(frame.time_s)
             indices.append(frame.index)
             bar.update(1)
+            for listener in FRAME_LISTENERS:
+                listener(n + 1, total)
     bar.close()
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)

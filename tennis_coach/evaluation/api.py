@@ -141,11 +141,8 @@ def write_outputs(roster: Roster, records: list[dict[str, Any] | None], store: C
 
     reports = [_report_name(i, e) if r is not None and store.report_path(r["key"]).exists()
                else None for i, (e, r) in enumerate(zip(roster.entries, records))]
-    strokes = tables.stroke_table(roster, records)
-    first, second = tables.table1(roster, strokes), tables.table2(roster, strokes)
-    result = {"table1": first, "table2": second, "clips": tables.clips_table(roster, records,
-                                                                             reports),
-              "summary": tables.summary_table(first, second), "strokes": strokes}
+    result = class_tables(roster, records, reports)
+    first, second, strokes = result["table1"], result["table2"], result["strokes"]
     last = strokes.merge(first[["student", "session"]], on=["student", "session"])
     pngs = {"scores.png": plots.score_distribution_png(first),
             "before_after.png": plots.before_after_png(second),
@@ -167,6 +164,19 @@ def write_outputs(roster: Roster, records: list[dict[str, Any] | None], store: C
         outputs.path(RUN_FILE).write_text(json.dumps({**run, "files": names}, indent=2),
                                           encoding="utf-8")
     return result
+
+
+def class_tables(roster: Roster, records: list[dict[str, Any] | None],
+                 reports: list[str | None]) -> dict[str, pd.DataFrame]:
+    """Table 1, Table 2, the clips, the summary and the scored strokes of a class (`records`
+    and the clips' report names in roster order)."""
+    from tennis_coach.evaluation import tables
+
+    strokes = tables.stroke_table(roster, records)
+    first, second = tables.table1(roster, strokes), tables.table2(roster, strokes)
+    return {"table1": first, "table2": second,
+            "clips": tables.clips_table(roster, records, reports),
+            "summary": tables.summary_table(first, second), "strokes": strokes}
 
 
 def _report_name(index: int, entry: Any) -> str:

@@ -56,7 +56,7 @@ def run_tasks(tasks: Iterable[ClipTask], store: ClipStore, client: Any,
     with tqdm(total=len(pending), unit="clip", desc="evaluate", disable=None if progress
               else True) as bar:
         for future in as_completed(futures):
-            record = _record(future, by_future[future])
+            record = task_record(future, by_future[future])
             report = record.pop("report_html", None)
             if record.pop("cacheable"):
                 store.put(record, report)
@@ -74,7 +74,7 @@ def expected_cost(task: ClipTask) -> tuple[bool, int]:
     return path.suffix.lower() not in KEYPOINT_SUFFIXES, size
 
 
-def _record(future: Any, task: ClipTask) -> dict[str, Any]:
+def task_record(future: Any, task: ClipTask) -> dict[str, Any]:
     """The future's record, or one saying why its worker gave none (died, lost)."""
     try:
         return future.result()

@@ -49,6 +49,7 @@ class RosterEntry:
     handedness: str | None = None  # None: the config's (default auto, detected)
     slow_motion: float | str | None = None  # a factor, or "auto"
     body_mass_kg: float | None = None
+    body_height_m: float | None = None  # standing height (the web app's students; default 1.75)
 
 
 @dataclass(frozen=True)

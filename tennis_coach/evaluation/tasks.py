@@ -59,6 +59,7 @@ class ClipTask:
     handedness: str | None
     slow_motion: float | str | None  # a factor, or "auto"
     body_mass_kg: float | None
+    body_height_m: float | None = None  # the student's standing height (default: the config's)
 
 
 def file_digest(path: str | Path) -> str:
@@ -90,6 +91,8 @@ def clip_task(entry: RosterEntry, options: BatchOptions, fingerprint: dict[str, 
         return None
     own = {"stroke": entry.stroke, "handedness": entry.handedness,
            "slow_motion": entry.slow_motion, "body_mass_kg": entry.body_mass_kg}
+    if entry.body_height_m is not None:  # only when given: the keys of earlier rosters stay
+        own["body_height_m"] = entry.body_height_m
     text = json.dumps({"clip": content, "options": fingerprint, "entry": own}, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:32]
     return ClipTask(key, str(entry.clip), options, **own)

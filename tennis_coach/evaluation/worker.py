@@ -12,7 +12,7 @@ import contextlib
 import logging
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -24,11 +24,14 @@ _POSE_MODELS: dict[float, Any] = {}  # this process's loaded pose models, by det
 POSE_LOADS = {"count": 0}
 
 
-def analyze_clip(task: ClipTask) -> dict[str, Any]:
+def analyze_clip(task: ClipTask, on_result: Callable[[Any], None] | None = None
+                 ) -> dict[str, Any]:
     """The record of one clip (JSON-ready) with its report page under `report_html`.
 
     `status` is "ok" or the clip's one-line error; `warnings` the clip's warnings; `cacheable`
-    is False for errors that are not the clip's (a bug), which a rerun tries again."""
+    is False for errors that are not the clip's (a bug), which a rerun tries again.
+    `on_result(result)` runs on the `AnalysisResult` in the worker (the web app writes the
+    clip's browser video there); its failure is the clip's."""
     from tennis_coach import pipeline
 
     _one_opencv_thread()
@@ -42,6 +45,8 @@ def analyze_clip(task: ClipTask) -> dict[str, Any]:
             result = _analyze(task)
         record["analysis"] = result.to_dict()
         record["report_html"] = _report_html(result)
+        if on_result is not None:
+            on_result(result)
         record["status"] = "ok"
     except InputError as error:
         record["status"] = str(error)
@@ -99,7 +104,8 @@ def _analyze(task: ClipTask) -> Any:
     pose_options = PoseOptions.from_config(options.config, handedness=task.handedness)
     correction = load_correction_config(
         options.config, mode=options.mode,
-        body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg)
+        body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg,
+        body_height_m=task.body_height_m)
     return analyze(task.clip, stroke_model(options.model), pose_options.handedness,
                    task.slow_motion, pose_options=pose_options, reference=options.reference,
                    correction=correction, stroke_class=task.stroke, hand_model=helpers()[0],

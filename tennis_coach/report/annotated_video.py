@@ -11,6 +11,7 @@ left-hander's `right_knee` is his image `left_knee` (`limb_joints`).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -160,19 +161,48 @@ def write_correction_video(clip: str | Path, result: "AnalysisResult", path: str
     if result.skeleton is None:
         raise InputError(clip, "the analysis has no skeleton to draw (run analyze on the clip)")
     info = probe(clip)
-    overlays = stroke_overlays(result)
     with atomic_path(path) as tmp, tqdm(total=info.n_frames, disable=not progress,
                                         unit="frame", desc="video") as bar:
         writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), info.fps,
                                  (info.width, info.height))
         try:
-            for frame in iter_frames(clip, max_side_px=10**6):
-                draw_correction_frame(frame.image, result, frame.index, overlays)
-                writer.write(frame.image)
+            for image in correction_frames(clip, result):
+                writer.write(image)
                 bar.update()
         finally:
             writer.release()
     return Path(path)
+
+
+def write_browser_video(clip: str | Path, result: "AnalysisResult", path: str | Path) -> Path:
+    """The correction video as H.264 (yuv420p, even frame size, fast start) in MP4, which
+    browsers play (OpenCV's mp4v does not); one frame per source frame at the clip's rate,
+    written atomically with PyAV."""
+    import av
+    from fractions import Fraction
+
+    if result.skeleton is None:
+        raise InputError(clip, "the analysis has no skeleton to draw (run analyze on the clip)")
+    info = probe(clip)
+    width, height = info.width // 2 * 2, info.height // 2 * 2
+    with atomic_path(path) as tmp, av.open(str(tmp), "w", format="mp4",
+                                           options={"movflags": "+faststart"}) as container:
+        stream = container.add_stream("libx264", rate=Fraction(info.fps).limit_denominator(1001))
+        stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
+        stream.options = {"preset": "veryfast", "crf": "23"}
+        for image in correction_frames(clip, result):
+            frame = av.VideoFrame.from_ndarray(image[:height, :width], format="bgr24")
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode())
+    return Path(path)
+
+
+def correction_frames(clip: str | Path, result: "AnalysisResult") -> Iterator[np.ndarray]:
+    """The clip's frames (BGR, full size) with skeleton, ghost limbs and caption drawn."""
+    overlays = stroke_overlays(result)
+    for frame in iter_frames(clip, max_side_px=10**6):
+        draw_correction_frame(frame.image, result, frame.index, overlays)
+        yield frame.image
 
 
 def stroke_overlays(result: "AnalysisResult") -> list[StrokeOverlay]:

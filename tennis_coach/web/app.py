@@ -1,0 +1,114 @@
+"""The FastAPI application: shared state, the token check, error pages, and the routers
+(`pages`: HTML pages and downloads; `api`: uploads and progress)."""
+
+from __future__ import annotations
+
+import secrets
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+from fastapi import FastAPI, Request
+from fastapi.responses import HTMLResponse, PlainTextResponse, Response
+from fastapi.templating import Jinja2Templates
+from sqlalchemy.orm import sessionmaker
+from starlette.staticfiles import StaticFiles
+
+from tennis_coach.evaluation.tasks import BatchOptions
+from tennis_coach.web.catalog import Invalid, NotFound
+from tennis_coach.web.jobs import JobRunner
+from tennis_coach.web.storage import DEFAULT_MAX_UPLOAD_MB, DataFolder, UploadRejected
+from tennis_coach.web.views import Records
+
+HERE = Path(__file__).resolve().parent
+TOKEN_COOKIE = "tennis_coach_token"
+TEMPLATES = Jinja2Templates(directory=str(HERE / "templates"))  # autoescapes .html
+
+
+@dataclass
+class Context:
+    """What every request needs: the data folder, database, job runner and limits."""
+
+    data: DataFolder
+    sessions: sessionmaker
+    runner: JobRunner
+    options: BatchOptions
+    fingerprint: dict[str, Any]
+    max_upload_bytes: int = DEFAULT_MAX_UPLOAD_MB << 20
+    token: str | None = None
+    upload_lock: threading.Lock = field(default_factory=threading.Lock)
+    records: Records = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.records = Records(self.runner.store)
+
+
+def create_app(context: Context) -> FastAPI:
+    """The site on `context` (the job runner is started and stopped by the caller)."""
+    from tennis_coach.web import api, pages
+
+    app = FastAPI(title="tennis_coach", docs_url=None, redoc_url=None, openapi_url=None)
+    app.state.context = context
+    app.mount("/static", StaticFiles(directory=str(HERE / "static")), name="static")
+    app.include_router(pages.router)
+    app.include_router(api.router)
+    app.middleware("http")(_guard)
+    app.add_exception_handler(NotFound, _not_found)
+    app.add_exception_handler(Invalid, _invalid)
+    app.add_exception_handler(UploadRejected, _rejected)
+    return app
+
+
+async def _guard(request: Request, call_next: Any) -> Response:
+    """The token (when the site has one) and, for writes, a same-origin check."""
+    context: Context = request.app.state.context
+    given = request.query_params.get("token")
+    set_cookie = False
+    if context.token is not None:
+        held = given or request.cookies.get(TOKEN_COOKIE) or _bearer(request)
+        if held is None or not secrets.compare_digest(held, context.token):
+            return PlainTextResponse("a valid token is needed: open the link `tennis-coach "
+                                     "serve` printed", status_code=401)
+        set_cookie = given is not None
+    if request.method not in ("GET", "HEAD") and not _same_origin(request):
+        return PlainTextResponse("refused: the request comes from another site",
+                                 status_code=403)
+    response = await call_next(request)
+    if set_cookie:
+        response.set_cookie(TOKEN_COOKIE, context.token, httponly=True, samesite="strict")
+    return response
+
+
+def _bearer(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    return header[7:] if header.lower().startswith("bearer ") else None
+
+
+def _same_origin(request: Request) -> bool:
+    """No Origin header (not a browser, or same-origin navigation) or the site's own host."""
+    origin = request.headers.get("origin")
+    return origin is None or urlsplit(origin).netloc == request.headers.get("host")
+
+
+def page(request: Request, name: str, status: int = 200, **values: Any) -> HTMLResponse:
+    """A template rendered with `values` (escaped)."""
+    return TEMPLATES.TemplateResponse(request, name, values, status_code=status)
+
+
+def _not_found(request: Request, error: Exception) -> Response:
+    if request.url.path.startswith("/api/"):
+        return PlainTextResponse("not found", status_code=404)
+    return page(request, "error.html", 404, message="Not found.")
+
+
+def _invalid(request: Request, error: Exception) -> Response:
+    if request.url.path.startswith("/api/"):
+        return PlainTextResponse(str(error), status_code=400)
+    return page(request, "error.html", 400, message=str(error))
+
+
+def _rejected(request: Request, error: Exception) -> Response:
+    assert isinstance(error, UploadRejected)
+    return PlainTextResponse(error.message, status_code=error.status)
