@@ -11,6 +11,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
 from fastapi.templating import Jinja2Templates
 from sqlalchemy.orm import sessionmaker
@@ -58,6 +59,7 @@ def create_app(context: Context) -> FastAPI:
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(Invalid, _invalid)
     app.add_exception_handler(UploadRejected, _rejected)
+    app.add_exception_handler(RequestValidationError, _unparsed)
     return app
 
 
@@ -112,3 +114,11 @@ def _invalid(request: Request, error: Exception) -> Response:
 def _rejected(request: Request, error: Exception) -> Response:
     assert isinstance(error, UploadRejected)
     return PlainTextResponse(error.message, status_code=error.status)
+
+
+def _unparsed(request: Request, error: Exception) -> Response:
+    """A path or query value of the wrong type (an id that is not a number): no such page."""
+    if request.method in ("GET", "HEAD"):
+        return _not_found(request, error)
+    return PlainTextResponse("bad request: a value is not of the expected type",
+                             status_code=400)

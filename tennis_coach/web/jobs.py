@@ -81,7 +81,7 @@ class JobRunner:
             for task in self._queued({t.key for t in running.values()}):
                 video = (str(self.data.video(task.key))
                          if not task.clip.endswith((".json", ".csv")) else None)
-                future = client.submit(web_clip, task, video, key=f"clip-{task.key}",
+                future = client.submit(web_clip, task, video, key=f"web-clip-{task.key}",
                                        pure=False, priority=_priority(task))
                 running[future] = task
             for future in [f for f in running if f.done()]:
@@ -105,7 +105,7 @@ class JobRunner:
         """Store the record (and page) as `evaluate` does, then the analysis's status."""
         from tennis_coach.evaluation.engine import task_record
 
-        record = task_record(future, task)
+        record = dict(task_record(future, task))  # in-process workers share the object
         report = record.pop("report_html", None)
         if record.pop("cacheable"):
             self.store.put(record, report)

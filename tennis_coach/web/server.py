@@ -50,7 +50,8 @@ def serve(options: ServeOptions) -> None:
                                                    access_log=False))
             print(f"tennis_coach: serving {_address(sock, options)} (data in {options.data}); "
                   "Ctrl-C stops", flush=True)
-            server.run(sockets=[sock])
+            with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how it stops
+                server.run(sockets=[sock])
         finally:
             runner.stop()
     print("tennis_coach: stopped", flush=True)
