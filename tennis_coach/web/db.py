@@ -57,8 +57,9 @@ class SchoolClass(Base):
     name: Mapped[str]
     created_at: Mapped[str]
     students: Mapped[list[Student]] = relationship(back_populates="school_class",
-                                                   order_by="Student.id")
-    sessions: Mapped[list[Session]] = relationship(order_by="(Session.date, Session.id)")
+                                                   order_by="Student.id", lazy="selectin")
+    sessions: Mapped[list[Session]] = relationship(order_by="(Session.date, Session.id)",
+                                                   lazy="selectin")
 
 
 class Student(Base):
@@ -72,7 +73,8 @@ class Student(Base):
     height_m: Mapped[float | None]
     mass_kg: Mapped[float | None]
     school_class: Mapped[SchoolClass] = relationship(back_populates="students")
-    clips: Mapped[list[Clip]] = relationship(back_populates="student", order_by="Clip.id")
+    clips: Mapped[list[Clip]] = relationship(back_populates="student", order_by="Clip.id",
+                                             lazy="selectin")
 
 
 class Session(Base):
@@ -110,8 +112,8 @@ class Clip(Base):
     upload_name: Mapped[str] = mapped_column(default="")  # shown only, never a path
     created_at: Mapped[str]
     student: Mapped[Student] = relationship(back_populates="clips")
-    session: Mapped[Session] = relationship()
-    analysis: Mapped[Analysis] = relationship()
+    session: Mapped[Session] = relationship(lazy="selectin")
+    analysis: Mapped[Analysis] = relationship(lazy="selectin")
 
 
 def now() -> str:

@@ -28,12 +28,28 @@ CSV_TABLES = {"table1": "table1_action_correction.csv", "table2": "table2_teachi
 
 
 class Records:
-    """The clip store's records, read once each (a record never changes under its key)."""
+    """The clip store's records, read once each (a record never changes under its key), and
+    the tables computed from them, kept by what they depend on (`memo`)."""
+
+    MEMO_SIZE = 64
 
     def __init__(self, store: ClipStore):
         self.store = store
         self._cache: dict[str, dict[str, Any]] = {}
+        self._memo: dict[tuple, Any] = {}
         self._lock = threading.Lock()
+
+    def memo(self, key: tuple, compute: Any) -> Any:
+        """`compute()` once per key (the oldest forgotten past `MEMO_SIZE`)."""
+        with self._lock:
+            if key in self._memo:
+                return self._memo[key]
+        value = compute()
+        with self._lock:
+            self._memo[key] = value
+            while len(self._memo) > self.MEMO_SIZE:
+                self._memo.pop(next(iter(self._memo)))
+        return value
 
     def get(self, key: str) -> dict[str, Any] | None:
         with self._lock:
@@ -71,14 +87,25 @@ def class_clips(school_class: SchoolClass) -> list[Clip]:
 
 def class_tables(school_class: SchoolClass, records: Records, data: DataFolder
                  ) -> dict[str, pd.DataFrame] | None:
-    """Table 1, Table 2, clips, summary and strokes of the class's finished clips."""
+    """Table 1, Table 2, clips, summary and strokes of the class's finished clips (computed
+    again only when they change)."""
     from tennis_coach.evaluation.api import class_tables as tables_of
 
     pairs = finished(class_clips(school_class), records)
     roster = roster_of(school_class, pairs, data)
     if roster is None:
         return None
-    return tables_of(roster, [record for _, record in pairs], [None] * len(pairs))
+    return records.memo(("class", school_class.id, _stamp(pairs)), lambda: tables_of(
+        roster, [record for _, record in pairs], [None] * len(pairs)))
+
+
+def _stamp(pairs: list[tuple[Clip, dict[str, Any]]]) -> str:
+    """What a class's or student's tables depend on: the finished clips, their keys, students
+    and sessions (names, options, order)."""
+    return hashlib.sha256(json.dumps(
+        [(c.id, c.analysis_key, c.session.label, c.session.date, c.student.name)
+         for c, _ in pairs] + [[(s.label, s.date) for s in pairs[0][0].student.school_class
+                                .sessions] if pairs else []]).encode()).hexdigest()
 
 
 def class_report(school_class: SchoolClass, records: Records, data: DataFolder) -> Path | None:
@@ -90,8 +117,7 @@ def class_report(school_class: SchoolClass, records: Records, data: DataFolder) 
     if roster is None:
         return None
     folder = data.class_folder(school_class.id)
-    stamp = hashlib.sha256(json.dumps([(c.id, c.analysis_key, c.session.label, c.student.name)
-                                       for c, _ in pairs]).encode()).hexdigest()
+    stamp = _stamp(pairs)
     stamp_file = folder / "clips.sha256"
     if not (stamp_file.exists() and stamp_file.read_text() == stamp
             and (folder / REPORT_FILE).exists()):
@@ -112,7 +138,8 @@ def student_strokes(student: Student, records: Records, data: DataFolder) -> pd.
     roster = roster_of(student.school_class, pairs, data)
     if roster is None:
         return pd.DataFrame(columns=STROKE_COLUMNS)
-    return stroke_table(roster, [r for _, r in pairs])
+    return records.memo(("student", student.id, _stamp(pairs)),
+                        lambda: stroke_table(roster, [r for _, r in pairs]))
 
 
 def session_scores(student: Student, strokes: pd.DataFrame) -> list[dict[str, Any]]:
