@@ -68,13 +68,21 @@ def test_pages_exports_and_video(site, clips):
                                                       ("before", "after"))
     first = upload(client, class_id, student_id, before, clips["video"]).json()
     second = upload(client, class_id, student_id, after, clips["good"]).json()
+    seen: list = []
     for made in (first, second):
-        assert wait_done(client, class_id, made["clip"])["status"] == "done"
+        assert wait_done(client, class_id, made["clip"], seen=seen)["status"] == "done"
+    frames = [s for s in seen if s["status"] == "running" and s["frames_total"]]
+    assert frames and all(s["frames_total"] == 60 and 0 < s["frames_done"] <= 60
+                          for s in frames)  # the pose stage's progress reached the page
     assert client.get("/").status_code == 200
     page = client.get(f"/classes/{class_id}").text
     assert 'id="table1"' in page and 'id="table2"' in page
     student = client.get(f"/classes/{class_id}/students/{student_id}").text
     assert "score per session" in student and "teaching effect" in student.lower()
+    chosen = client.get(f"/classes/{class_id}/students/{student_id}",
+                        params={"before": after, "after": before}).text  # any two, any order
+    assert ("after → before" in chosen and "teaching effect " in chosen) or (
+        "scored in both sessions (after:" in chosen)
     clip = client.get(first["url"]).text
     assert 'id="video"' in clip and "score-value" in clip and 'data-seek="' in clip
     video = client.get(f"{first['url']}/video")
@@ -115,6 +123,29 @@ def test_bad_uploads_are_refused_with_one_line(site, clips, tmp_path):
     assert not any(context.data.root.joinpath("uploads").iterdir())  # nothing left behind
     assert not any(p.name.startswith(("notes", "cut", "big")) for p in
                    context.data.root.joinpath("clips").iterdir())
+
+
+def test_failed_clip_shows_the_command_line_reason(site, tmp_path):
+    """A video without a player fails with analyze's one line, naming the uploaded file."""
+    import cv2
+
+    from tennis_coach import analyze
+    from tennis_coach.synth import render_background
+
+    empty = tmp_path / "empty court.mp4"
+    writer = cv2.VideoWriter(str(empty), cv2.VideoWriter_fourcc(*"mp4v"), 30, (320, 240))
+    for _ in range(10):
+        writer.write(render_background((320, 240), 7))
+    writer.release()
+    with pytest.raises(InputError) as expected:
+        analyze(empty)
+    client, _ = site
+    class_id, student_id, (session,) = make_class(client, "Failing")
+    made = upload(client, class_id, student_id, session, empty).json()
+    status = wait_done(client, class_id, made["clip"])
+    line = f"empty court.mp4: {expected.value.problem}"  # as the command, run in its folder
+    assert status["status"] == "failed" and status["error"] == line
+    assert line in client.get(made["url"]).text.replace("&#39;", "'")
 
 
 def test_client_file_name_is_never_a_path(site, clips):
@@ -261,3 +292,20 @@ def test_class_tables_equal_evaluate(site, clips, cluster, tmp_path):
                           keep_default_na=False)
         want = pd.read_csv(io.StringIO(expected.to_csv(index=False)), keep_default_na=False)
         pd.testing.assert_frame_equal(got, want, check_exact=True)
+
+
+def test_demo_class_is_installed_once(tmp_path):
+    """`serve --demo`: three students, two sessions, six rendered clips queued (not run here)."""
+    from tennis_coach.web.demo import DEMO_CLASS, install_demo
+
+    with data_lock(tmp_path / "data") as data:
+        context = build_context(data, ServeOptions())
+        assert install_demo(context) is True
+        with context.sessions() as db:
+            (demo,) = [c for c in db.query(webdb.SchoolClass)]
+            assert demo.name == DEMO_CLASS and len(demo.sessions) == 2
+            assert [len(s.clips) for s in demo.students] == [2, 2, 2]
+            analyses = db.query(webdb.Analysis).all()
+            assert len(analyses) == 6 and {a.status for a in analyses} == {"queued"}
+            assert {a.kind for a in analyses} == {"video"}
+        assert install_demo(context) is False  # started again: the class is there already

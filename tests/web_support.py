@@ -96,11 +96,14 @@ def upload(client: httpx.Client, class_id: int, student_id: int, session_id: int
                        headers={"X-File-Name": name or path.name})
 
 
-def wait_done(client: httpx.Client, class_id: int, clip_id: int, timeout: float = 120) -> dict:
-    """The clip's status once done or failed."""
+def wait_done(client: httpx.Client, class_id: int, clip_id: int, timeout: float = 120,
+              seen: list | None = None) -> dict:
+    """The clip's status once done or failed (every status polled appended to `seen`)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         status = client.get(f"/api/classes/{class_id}/clips/{clip_id}").json()
+        if seen is not None:
+            seen.append(status)
         if status["status"] in ("done", "failed"):
             return status
         time.sleep(0.2)

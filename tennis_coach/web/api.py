@@ -82,5 +82,12 @@ def status_of(ctx: Context, clip: Clip) -> dict[str, Any]:
         scores = [s["correction"]["score"] for s in (record.get("analysis") or {}).get(
             "strokes", []) if s.get("correction") and s["correction"]["status"] == "scored"]
     return {"clip": clip.id, "status": status, "frames_done": done, "frames_total": total,
-            "error": analysis.error or ctx.runner.error, "scores": scores,
+            "error": shown_error(ctx, clip) or ctx.runner.error, "scores": scores,
             "url": f"/classes/{clip.student.class_id}/clips/{clip.id}"}
+
+
+def shown_error(ctx: Context, clip: Clip) -> str:
+    """The analysis's one-line error as `tennis-coach analyze` gives it, naming the file as
+    the teacher uploaded it instead of its stored name."""
+    stored = str(ctx.data.clip(clip.analysis.blob))
+    return clip.analysis.error.replace(stored, clip.upload_name)

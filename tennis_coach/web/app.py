@@ -14,6 +14,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, PlainTextResponse, Response
 from fastapi.templating import Jinja2Templates
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import sessionmaker
 from starlette.staticfiles import StaticFiles
 
@@ -60,6 +61,7 @@ def create_app(context: Context) -> FastAPI:
     app.add_exception_handler(Invalid, _invalid)
     app.add_exception_handler(UploadRejected, _rejected)
     app.add_exception_handler(RequestValidationError, _unparsed)
+    app.add_exception_handler(IntegrityError, _conflict)
     return app
 
 
@@ -122,3 +124,8 @@ def _unparsed(request: Request, error: Exception) -> Response:
         return _not_found(request, error)
     return PlainTextResponse("bad request: a value is not of the expected type",
                              status_code=400)
+
+
+def _conflict(request: Request, error: Exception) -> Response:
+    """Two requests adding the same name at once: the second is refused like a duplicate."""
+    return _invalid(request, Invalid("that name is already used in this class"))

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Form, Request
 from fastapi.responses import FileResponse, RedirectResponse, Response
 
 from tennis_coach.web import catalog, clip_page, views
+from tennis_coach.web.api import shown_error
 from tennis_coach.web.app import Context, page
 from tennis_coach.web.svg import line_chart
 
@@ -115,6 +116,7 @@ def clip_view(request: Request, class_id: int, clip_id: int) -> Response:
         clip = catalog.get_clip(db, class_id, clip_id)
         record = ctx.records.get(clip.analysis_key)
         shown = clip_page.clip_data(clip, record, ctx.data.video(clip.analysis_key).exists())
+        shown["error"] = shown_error(ctx, clip)
         return page(request, "clip.html", clip=clip, cls=clip.student.school_class,
                     student=clip.student, shown=shown,
                     side_data=shown["side_by_side"])
@@ -122,24 +124,24 @@ def clip_view(request: Request, class_id: int, clip_id: int) -> Response:
 
 @router.get("/classes/{class_id}/clips/{clip_id}/video")
 def clip_video(request: Request, class_id: int, clip_id: int) -> Response:
-    ctx = _context(request)
-    with ctx.sessions() as db:
-        clip = catalog.get_clip(db, class_id, clip_id)
-        path = ctx.data.video(clip.analysis_key)
-    if not path.exists():
-        raise catalog.NotFound("video")
-    return FileResponse(path, media_type="video/mp4")
+    return _clip_file(request, class_id, clip_id, "video/mp4",
+                      lambda ctx, key: ctx.data.video(key))
 
 
 @router.get("/classes/{class_id}/clips/{clip_id}/report")
 def clip_report(request: Request, class_id: int, clip_id: int) -> Response:
+    return _clip_file(request, class_id, clip_id, "text/html",
+                      lambda ctx, key: ctx.runner.store.report_path(key))
+
+
+def _clip_file(request: Request, class_id: int, clip_id: int, media: str, path_of) -> Response:
+    """A file of the clip's analysis (by key, never a client path); 404 until it exists."""
     ctx = _context(request)
     with ctx.sessions() as db:
-        clip = catalog.get_clip(db, class_id, clip_id)
-        path = ctx.runner.store.report_path(clip.analysis_key)
+        path = path_of(ctx, catalog.get_clip(db, class_id, clip_id).analysis_key)
     if not path.exists():
-        raise catalog.NotFound("report")
-    return FileResponse(path, media_type="text/html")
+        raise catalog.NotFound(media)
+    return FileResponse(path, media_type=media)
 
 
 @router.get("/classes/{class_id}/report")
