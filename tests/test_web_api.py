@@ -188,8 +188,10 @@ def test_concurrent_and_repeated_uploads(site, clips, tmp_path):
     assert len({tuple(s["scores"]) for s in statuses}) == 1  # the same skeleton, same scores
     again = upload(client, class_id, student_id, session, paths[0]).json()
     assert again["new_analysis"] is False and again["clip"] in ids  # same content: once
-    keys = context.runner.store.computed_keys()
-    assert len(keys) == len(set(keys))  # nothing computed twice
+    with context.sessions() as db:
+        own = {db.get(webdb.Clip, i).analysis_key for i in ids}
+    computed = context.runner.store.computed_keys()
+    assert all(computed.count(key) == 1 for key in own)  # nothing computed twice
 
 
 def test_user_text_is_escaped(site, clips):
@@ -309,3 +311,23 @@ def test_demo_class_is_installed_once(tmp_path):
             assert len(analyses) == 6 and {a.status for a in analyses} == {"queued"}
             assert {a.kind for a in analyses} == {"video"}
         assert install_demo(context) is False  # started again: the class is there already
+
+
+def test_a_worker_failure_is_tried_again(site, clips, tmp_path):
+    """An analysis that failed without a record (its worker died) runs again when the clip is
+    uploaded again (and at the next start)."""
+    client, context = site
+    class_id, student_id, (session,) = make_class(client, "Retry")
+    path = tmp_path / "again.json"
+    path.write_text(json.dumps(json.loads(clips["good"].read_text()), indent=7))
+    made = upload(client, class_id, student_id, session, path).json()
+    assert wait_done(client, class_id, made["clip"])["status"] == "done"
+    with context.sessions.begin() as db:
+        analysis = db.get(webdb.Clip, made["clip"]).analysis
+        analysis.status, analysis.error = "failed", "worker failed: KilledWorker: died"
+        key = analysis.key
+    (context.runner.store.folder / f"{key}.json").unlink()
+    again = upload(client, class_id, student_id, session, path).json()
+    assert again["new_analysis"] is True and again["clip"] == made["clip"]
+    assert wait_done(client, class_id, made["clip"])["status"] == "done"
+    assert context.runner.store.computed_keys().count(key) == 2

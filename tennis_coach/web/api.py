@@ -51,6 +51,10 @@ def _add(ctx: Context, class_id: int, student_id: int, session_id: int,
         session = catalog.get_session(db, class_id, session_id)
         clip, new = catalog.add_upload(db, ctx.data, student, session, stored, name,
                                        ctx.options, ctx.fingerprint)
+        analysis = clip.analysis
+        if (not new and analysis.status == "failed"
+                and ctx.runner.store.get(analysis.key) is None):  # a worker died: try again
+            analysis.status, analysis.error, new = "queued", "", True
         return clip.id, new
 
 

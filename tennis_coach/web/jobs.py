@@ -121,13 +121,20 @@ class JobRunner:
                 row.finished_at = now()
 
     def _mark_stored(self) -> None:
-        """Queued analyses whose record was stored before a kill: done, not computed again."""
-        with self.sessions() as db:
-            keys = db.scalars(select(Analysis.key).where(Analysis.status == "queued")).all()
-        for key in keys:
-            record = self.store.get(key)
-            if record is not None:
-                self._set_status(key, record["status"])
+        """At start: queued analyses whose record was stored before a kill are done, not
+        computed again; failed ones without a record (a worker died: not the clip's error)
+        are queued again, as a rerun of `evaluate` tries them again."""
+        with self.sessions.begin() as db:
+            rows = db.scalars(select(Analysis).where(Analysis.status.in_(("queued",
+                                                                          "failed")))).all()
+            for row in rows:
+                record = self.store.get(row.key)
+                if record is not None:
+                    row.status = "done" if record["status"] == "ok" else "failed"
+                    row.error = "" if record["status"] == "ok" else record["status"]
+                    row.finished_at = row.finished_at or now()
+                elif row.status == "failed":
+                    row.status, row.error = "queued", ""
 
     def _on_progress(self, event: Any) -> None:
         """A worker's frame count (Dask calls this with (time, message))."""
