@@ -8,6 +8,7 @@ from typing import Any
 
 from markupsafe import Markup
 
+from tennis_coach.classify.confidence import uncertain_text
 from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.web.db import Clip
 from tennis_coach.web.svg import line_chart
@@ -37,6 +38,7 @@ def _stroke(stroke: dict[str, Any], rate: float, handedness: str) -> dict[str, A
     scored = correction.get("status") == "scored"
     return {"index": stroke["index"], "label": stroke["label"],
             "probability": stroke["probability"], "uncertain": stroke["uncertain"],
+            "uncertain_text": uncertain_text(stroke["probabilities"]),
             "start_video_s": round(stroke["start_frame"] / rate, 3),
             "contact_video_s": round(stroke["contact_frame"] / rate, 3),
             "end_video_s": round(stroke["end_frame"] / rate, 3),
