@@ -48,13 +48,13 @@ def serve(options: ServeOptions) -> None:
 
             server = uvicorn.Server(uvicorn.Config(create_app(context), log_level="warning",
                                                    access_log=False))
-            print(f"tennis_coach: serving {_address(sock, options)} (data in {options.data}); "
+            print(f"tennis-coach: serving {_address(sock, options)} (data in {options.data}); "
                   "Ctrl-C stops", flush=True)
             with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is how it stops
                 server.run(sockets=[sock])
         finally:
             runner.stop()
-    print("tennis_coach: stopped", flush=True)
+    print("tennis-coach: stopped", flush=True)
 
 
 def _check(options: ServeOptions) -> None:
