@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -34,12 +33,13 @@ from tennis_coach.classify.labels import LabelledFiles, read_labelled_files
 from tennis_coach.features import frame_channels
 from tennis_coach.files import write_atomic
 from tennis_coach.kinematics import MIN_GRADIENT_FRAMES
+from tennis_coach.models import CONTACT_MODEL_FILE, shipped_path
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import (SegmentConfig, Stroke, clip_span, moved_contacts,
                                   search_spans, smoothed_speed)
 
 CONTACT_MODEL_FORMAT = "tennis_coach.contact_model/1"
-DEFAULT_CONTACT_MODEL_FILE = "contact.skops"
+DEFAULT_CONTACT_MODEL_FILE = CONTACT_MODEL_FILE
 RETRAIN_CONTACTS = "retrain with `tennis-coach contact train LABELS.csv -o MODEL.skops`"
 CONTEXT_S = 0.1  # the features also hold the skeleton this long before and after the frame
 POSITIVE_FRAMES = 1  # training: frames this close to the labelled contact count as contact
@@ -105,7 +105,7 @@ class ContactModel:
 
 def default_contact_model_path() -> Path:
     """The shipped contact model, installed with the package `tennis_coach.models`."""
-    return Path(str(resources.files("tennis_coach.models").joinpath(DEFAULT_CONTACT_MODEL_FILE)))
+    return shipped_path(DEFAULT_CONTACT_MODEL_FILE)
 
 
 def load_contact_model(path: str | Path | None = None) -> ContactModel:

@@ -24,7 +24,6 @@ import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -38,11 +37,12 @@ from tqdm import tqdm
 from tennis_coach.classify.labels import LabelledFiles, read_labelled_files
 from tennis_coach.features import FeatureConfig, mirror_pair, stroke_window
 from tennis_coach.files import write_atomic
+from tennis_coach.models import HAND_MODEL_FILE, shipped_path
 from tennis_coach.pose.sequence import SkeletonSequence
 
 HANDS = ("right", "left")
 HAND_MODEL_FORMAT = "tennis_coach.hand_model/1"
-DEFAULT_HAND_MODEL_FILE = "handedness.skops"
+DEFAULT_HAND_MODEL_FILE = HAND_MODEL_FILE
 RETRAIN_HANDS = "retrain with `tennis-coach handedness train LABELS.csv -o MODEL.skops`"
 
 
@@ -120,7 +120,7 @@ class HandModel:
 
 def default_hand_model_path() -> Path:
     """The shipped hand model, installed with the package `tennis_coach.models`."""
-    return Path(str(resources.files("tennis_coach.models").joinpath(DEFAULT_HAND_MODEL_FILE)))
+    return shipped_path(DEFAULT_HAND_MODEL_FILE)
 
 
 def load_hand_model(path: str | Path | None = None) -> HandModel:

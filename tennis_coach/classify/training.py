@@ -27,7 +27,7 @@ import time
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
-from importlib import metadata, resources
+from importlib import metadata
 from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
@@ -44,11 +44,12 @@ from tennis_coach.classify.sequence_model import NEEDS_TORCH
 from tennis_coach.errors import InputError, warn
 from tennis_coach.features import FeatureConfig, channel_names, pair_matrix, prepare
 from tennis_coach.files import write_atomic
+from tennis_coach.models import STROKE_MODEL_FILE, shipped_path
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
 KEYPOINT_SUFFIXES = {".json", ".csv"}
-DEFAULT_MODEL_FILE = "strokes7_ensemble.skops"
+DEFAULT_MODEL_FILE = STROKE_MODEL_FILE
 MODEL_FORMAT = "tennis_coach.stroke_model/2"  # /1: joblib pickles of tennis-coach 0.1.0
 # The only types `load_model` lets skops build, besides its own safe set (numpy, scikit-learn).
 TRUSTED_TYPES = (
@@ -378,7 +379,7 @@ class _NoTorch(importlib.abc.MetaPathFinder):
 
 def default_model_path() -> Path:
     """The shipped strokes7 model, as installed with the package `tennis_coach.models`."""
-    return Path(str(resources.files("tennis_coach.models").joinpath(DEFAULT_MODEL_FILE)))
+    return shipped_path(DEFAULT_MODEL_FILE)
 
 
 DEFAULT_MODEL = default_model_path()

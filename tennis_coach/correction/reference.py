@@ -206,9 +206,9 @@ class ReferenceLibrary:
 
 def default_library_path() -> Path:
     """The shipped library (package data `tennis_coach.references`)."""
-    from importlib import resources
+    from tennis_coach.references import shipped_path
 
-    return Path(str(resources.files("tennis_coach.references").joinpath("strokes7.json")))
+    return shipped_path()
 
 
 def load_library(path: str | Path | None = None) -> ReferenceLibrary:

@@ -34,16 +34,17 @@ class BatchOptions:
 
     def fingerprint(self) -> dict[str, Any]:
         """What of these options the results depend on (files by content)."""
-        from tennis_coach.classify.contact import default_contact_model_path
-        from tennis_coach.classify.handedness import default_hand_model_path
-        from tennis_coach.classify.training import DEFAULT_MODEL
-        from tennis_coach.correction.reference import default_library_path
+        # the shipped files' paths, without importing the stages that read them (scikit-learn
+        # and scipy: about 2.5 s of every `evaluate` and `serve` start)
+        from tennis_coach.models import (CONTACT_MODEL_FILE, HAND_MODEL_FILE, STROKE_MODEL_FILE,
+                                         shipped_path)
+        from tennis_coach.references import shipped_path as shipped_reference
 
         return {"version": __version__, "code": code_digest(),
-                "model": file_digest(self.model or DEFAULT_MODEL),
-                "hand_model": file_digest(default_hand_model_path()),
-                "contact_model": file_digest(default_contact_model_path()),
-                "reference": file_digest(self.reference or default_library_path()),
+                "model": file_digest(self.model or shipped_path(STROKE_MODEL_FILE)),
+                "hand_model": file_digest(shipped_path(HAND_MODEL_FILE)),
+                "contact_model": file_digest(shipped_path(CONTACT_MODEL_FILE)),
+                "reference": file_digest(self.reference or shipped_reference()),
                 "config": None if self.config is None else file_digest(self.config),
                 "mode": self.mode, "body_mass_kg": self.body_mass_kg}
 
