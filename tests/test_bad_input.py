@@ -200,6 +200,7 @@ def test_roster_row_of_a_too_short_clip_carries_the_reason(tmp_path, good_clip, 
     assert record["warnings"] == [f"{task.clip}: {TOO_SHORT}"] and not capsys.readouterr().err
     row = clips_table(roster, [record], [None]).iloc[0]
     assert (row.status, row.strokes, row.not_scored) == ("ok", 0, TOO_SHORT)
+    assert row.warnings == f"{task.clip}: {TOO_SHORT}"  # the warning analyze would print
 
 
 def _write_vfr(frames: np.ndarray, path: Path) -> np.ndarray:

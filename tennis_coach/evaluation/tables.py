@@ -1,7 +1,8 @@
 """The class tables from the roster and the clips' records (pure functions of both).
 
 - `clips_table`: one row per roster entry: status, strokes found and scored, labels, scores,
-  the strokes the stroke model is unsure of (with their two likeliest classes),
+  the strokes the stroke model is unsure of (with their two likeliest classes), the warnings
+  the clip's analysis gave (`tennis-coach analyze` prints them; a worker keeps them here),
   why strokes were not scored (or why none was found: a clip too short to hold one says so),
   seconds taken (of the run that computed the clip), and the clip's report page.
 - `table1`: per student, the action-correction score: the mean over the scored strokes of the
@@ -46,6 +47,7 @@ def clips_table(roster: Roster, records: list[dict[str, Any] | None],
                      "uncertain": ";".join(f"#{k + 1} {uncertain_text(_probabilities(s))}"
                                            for k, s in enumerate(strokes) if _uncertain(s)),
                      "not_scored": _not_scored(record, strokes),
+                     "warnings": "" if record is None else "; ".join(record.get("warnings") or []),
                      "time_s": None if record is None else record.get("elapsed_s"),
                      "report": report or ""})
     return pd.DataFrame(rows)
