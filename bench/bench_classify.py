@@ -33,9 +33,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import ROOT, require_shared_data, save_results  # noqa: E402
 
 from tennis_coach.classify.psosvc import PSOSVC, svc_pipeline  # noqa: E402
-from tennis_coach.classify.training import (  # noqa: E402
-    CVResult, MirrorAveragedClassifier, TrainingOptions, block_groups, discover, grouped_cv,
-    load_skeletons, match_shots, stroke_contacts)
+from tennis_coach.classify.ensemble import MirrorAveragedClassifier  # noqa: E402
+from tennis_coach.classify.training import TrainingOptions  # noqa: E402
+from tennis_coach.classify.validation import CVResult, grouped_cv  # noqa: E402
+from tennis_coach.datasets import block_groups, discover, load_skeletons, match_shots  # noqa: E402
+from tennis_coach.segment import stroke_contacts  # noqa: E402
 from tennis_coach.features import (  # noqa: E402
     FeatureConfig, pair_matrix, stroke_channels, stroke_features)
 from tennis_coach.kinematics import mirror  # noqa: E402

@@ -34,19 +34,19 @@ from tqdm import tqdm
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import SHARED_DATA as DATA, RESULTS, TUNING_MAX_NUMBER  # noqa: E402
 
-from tennis_coach.classify.training import (block_groups, clip_number, discover,  # noqa: E402
-                                            load_skeletons)
+from tennis_coach.datasets import block_groups, clip_number, discover, load_skeletons  # noqa: E402
 from tennis_coach.correction.build import expert_window  # noqa: E402
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles  # noqa: E402
 from tennis_coach.correction.compare import align_student  # noqa: E402
 from tennis_coach.correction.correct import correct_stroke  # noqa: E402
 from tennis_coach.correction.view import stroke_view  # noqa: E402
-from tennis_coach.correction.reference import (GRID_S, MIN_VIEW_EXPERTS,  # noqa: E402
-                                               StrokeWindow, build_library)
+from tennis_coach.correction.reference import (build_library, MIN_VIEW_EXPERTS, StrokeWindow)  # noqa: E402
+from tennis_coach.correction.time_grid import GRID_S  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.pose.sequence import SkeletonSequence  # noqa: E402
 from tennis_coach.segment import main_stroke  # noqa: E402
-from tennis_coach.analysis import helper_models, side_and_strokes  # noqa: E402
+from tennis_coach.classify.helpers import helper_models  # noqa: E402
+from tennis_coach.segment import side_and_strokes  # noqa: E402
 
 CACHE = Path(".cache")
 HELPERS = helper_models()  # the shipped hand and contact models, loaded once

@@ -87,7 +87,7 @@ def run_kernel() -> dict:
 
 def build_class(folder: Path) -> Path:
     """The roster of the real-data class (see the module's docstring)."""
-    from tennis_coach.classify.training import cached_skeleton
+    from tennis_coach.datasets import cached_skeleton
     from tennis_coach.correction.reference import load_library
     from tennis_coach.evaluation.synthetic import write_roster
 
@@ -194,7 +194,7 @@ def _analyze_in_one_process(clips: pd.DataFrame) -> float:
               "started = time.perf_counter()\n"
               "import tennis_coach\n"
               "from tennis_coach.report.html_report import report_html\n"
-              "from tennis_coach.classify.training import load_model\n"
+              "from tennis_coach.classify.model_files import load_model\n"
               "model = load_model()\n"
               "for row in pd.read_csv(sys.argv[1]).itertuples():\n"
               "    report_html(tennis_coach.analyze(row.path, model, stroke_class=row.stroke))\n"

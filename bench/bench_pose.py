@@ -21,7 +21,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import ROOT, require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.classify.training import pose_cache_path  # noqa: E402
+from tennis_coach.datasets import pose_cache_path  # noqa: E402
 from tennis_coach.pipeline import PoseOptions, extract_skeleton  # noqa: E402
 from tennis_coach.pose import load_keypoints  # noqa: E402
 from tennis_coach.pose.skeleton import BODY12_JOINTS  # noqa: E402

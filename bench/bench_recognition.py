@@ -42,12 +42,14 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _shared import TUNING_MAX_NUMBER, require_shared_data, save_results  # noqa: E402
 
-from tennis_coach.analysis import _classify, one_hit_per_overhead, side_and_strokes  # noqa: E402
+from tennis_coach.analysis import _classify, one_hit_per_overhead  # noqa: E402
+from tennis_coach.segment import side_and_strokes  # noqa: E402
 from tennis_coach.classify.confidence import is_uncertain  # noqa: E402
-from tennis_coach.classify.training import (STROKE_FAMILIES, StrokeModel, TrainingOptions,  # noqa: E402
-                                            cached_skeleton,
-                                            stroke_contacts,
-                                            block_groups, discover, load_skeletons)
+from tennis_coach.classify.model_files import StrokeModel  # noqa: E402
+from tennis_coach.classify.training import TrainingOptions  # noqa: E402
+from tennis_coach.classify.validation import STROKE_FAMILIES  # noqa: E402
+from tennis_coach.datasets import (block_groups, cached_skeleton, discover, load_skeletons)  # noqa: E402
+from tennis_coach.segment import stroke_contacts  # noqa: E402
 from tennis_coach.features import FeatureConfig, pair_matrix  # noqa: E402
 from tennis_coach.kinematics import clean, to_right_handed  # noqa: E402
 from tennis_coach.segment import strokes_in  # noqa: E402
@@ -197,7 +199,8 @@ def cmd_holdout(model_path: Path | None = None) -> dict:
     `tennis-coach train` does on n = 1..20 only (or `model_path`); the most confident stroke
     counts, a clip without one is wrong. Measure once: nothing may be tuned on these figures."""
     import tennis_coach
-    from tennis_coach.classify.training import load_model, pose_cache_path
+    from tennis_coach.classify.model_files import load_model
+    from tennis_coach.datasets import pose_cache_path
 
     if model_path is None:
         skeletons, labels, groups, _ = strokes7("tuning")
@@ -295,7 +298,8 @@ def cmd_unseen() -> dict:
     channels, through `analyze`, on footage of other kinds: the THETIS clips (class from the
     file name) and the serves; the most confident stroke counts."""
     import tennis_coach
-    from tennis_coach.classify.training import load_model, pose_cache_path
+    from tennis_coach.classify.model_files import load_model
+    from tennis_coach.datasets import pose_cache_path
 
     config = FeatureConfig(world=True)
     skeletons, labels, groups, _ = strokes7()
@@ -330,7 +334,7 @@ def cmd_unseen() -> dict:
 def _movenet_shots() -> tuple[np.ndarray, np.ndarray]:
     """Mirror-pair features and labels of keypoints_movenet's forehand, backhand and serve
     shots (contact at the wrist's peak speed, as in training)."""
-    from tennis_coach.classify.training import match_shots
+    from tennis_coach.datasets import match_shots
     from tennis_coach.pose.sequence import load_keypoints
 
     shots = match_shots(require_shared_data() / "keypoints_movenet")
@@ -419,7 +423,8 @@ def cmd_grid() -> dict:
     """PSOSVC against GridSearchCV at the same budget on the same block folds (final features)."""
     from bench_classify import GridSVC
 
-    from tennis_coach.classify.training import MirrorAveragedClassifier, grouped_cv
+    from tennis_coach.classify.ensemble import MirrorAveragedClassifier
+    from tennis_coach.classify.validation import grouped_cv
 
     skeletons, labels, groups, _ = strokes7()
     X = pair_matrix(skeletons, OPTIONS.feature_config,
@@ -445,7 +450,7 @@ def _analyzed(clip: Path):
     """`tennis_coach.analyze` (no correction) on the clip's cached skeleton: the strokes and
     hitting side a user gets; the most confident stroke's contact frame, or None."""
     import tennis_coach
-    from tennis_coach.classify.training import pose_cache_path
+    from tennis_coach.datasets import pose_cache_path
 
     cached_skeleton(clip, CACHE)  # makes sure the cache file exists
     result = tennis_coach.analyze(pose_cache_path(clip, CACHE), correction=None)
@@ -580,7 +585,8 @@ def cmd_hands() -> dict:
     model trained on the other groups, the model alone on the main stroke, and the wrist-speed
     rule, per source (strokes7 by-eye, serves by-eye, nadal, the other matches)."""
     import tennis_coach
-    from tennis_coach.classify.training import load_model, pose_cache_path
+    from tennis_coach.classify.model_files import load_model
+    from tennis_coach.datasets import pose_cache_path
     from tennis_coach.kinematics import detect_handedness
 
     labels, X = _hand_training_set()

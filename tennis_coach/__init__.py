@@ -11,8 +11,8 @@ dask) are imported only where used.
 from typing import Any
 
 from tennis_coach.errors import InputError
+from tennis_coach.version import __version__
 
-__version__ = "0.1.0"
 __all__ = ["InputError", "__version__", "analyze", "evaluate"]
 
 

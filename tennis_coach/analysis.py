@@ -32,19 +32,19 @@ from tennis_coach.classify.confidence import is_uncertain, likeliest, ranked, un
 from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.config import CorrectionConfig
 from tennis_coach.correction.reference import ReferenceLibrary, default_library_path, load_library
+from tennis_coach.deprecation import moved_names
 from tennis_coach.errors import InputError, warn
 from tennis_coach.features import mirror_pair, stroke_window
-from tennis_coach.files import output_stem, write_atomic
+from tennis_coach.files import write_atomic
 from tennis_coach.kinematics import clean, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import (SegmentConfig, Stroke, main_stroke, short_clip_reason,
-                                  strokes_in)
+from tennis_coach.segment import SegmentConfig, Stroke, short_clip_reason, side_and_strokes
 
 if TYPE_CHECKING:
     from tennis_coach.ball import BallDetections
     from tennis_coach.classify.contact import ContactModel
     from tennis_coach.classify.handedness import HandModel
-    from tennis_coach.classify.training import StrokeModel
+    from tennis_coach.classify.model_files import StrokeModel
     from tennis_coach.correction.correct import StrokeCorrection
 
 FORK_POSE = True  # run a video's pose in a forked process while this one loads the models
@@ -53,6 +53,9 @@ OVERHEADS = ("serve", "smash")
 # other side and back. Closer ones are one serve or smash found twice, its toss and take-back
 # first (a serve in slow motion played at the clip's rate spreads them apart).
 OVERHEAD_GAP_S = 2.5
+
+# Moved to the stages they belong to (tennis-coach 0.2).
+__getattr__ = moved_names(__name__, {"helper_models": "tennis_coach.classify.helpers"})
 
 
 @dataclass(frozen=True)
@@ -244,38 +247,6 @@ def _model_name(model: Any) -> str:
     return "" if model is None else str(model.info.get("name", type(model).__name__))
 
 
-def run_analyze_command(clip: Path, outdir: Path, model: Path | None, handedness: str,
-                        pose_options: Any, progress: bool, reference: Path | None = None,
-                        correction: CorrectionConfig | None = CorrectionConfig(),
-                        report: bool = False, video: bool = False,
-                        stroke_class: str | None = None, hand_model: Path | None = None,
-                        contact_model: Path | None = None,
-                        slow_motion: float | str | None = None) -> AnalysisResult:
-    """`tennis-coach analyze`: print the strokes, write `<clip>.analysis.json` (and the report
-    page and annotated video when asked)."""
-    from tennis_coach.pipeline import KEYPOINT_SUFFIXES
-
-    if video and Path(clip).suffix.lower() in KEYPOINT_SUFFIXES:
-        raise InputError(clip, "--video needs a video input, not a keypoint file")
-    result = analyze(clip, model, handedness, slow_motion, pose_options=pose_options,
-                     progress=progress, reference=reference, correction=correction,
-                     stroke_class=stroke_class, hand_model=hand_model,
-                     contact_model=contact_model)
-    stem = output_stem(clip)
-    path = result.save(outdir / f"{stem}.analysis.json")
-    print(result.summary())
-    print(f"wrote {path}")
-    if report:
-        from tennis_coach.report.html_report import write_report
-
-        print(f"wrote {write_report(result, outdir / f'{stem}.report.html')}")
-    if video:
-        from tennis_coach.report.annotated_video import write_correction_video
-
-        print(f"wrote {write_correction_video(clip, result, outdir / f'{stem}.annotated.mp4', progress)}")
-    return result
-
-
 def _classify(skeleton: SkeletonSequence, stroke: Stroke, index: int, model: StrokeModel
               ) -> StrokeResult:
     """Class probabilities of one stroke from the features of its window around contact.
@@ -307,26 +278,6 @@ def one_hit_per_overhead(results: list[StrokeResult], strokes: list[Stroke], fps
             [strokes[k] for k in kept])
 
 
-def side_and_strokes(skeleton: SkeletonSequence, cleaned: SkeletonSequence, handedness: str,
-                     hands: HandModel | None, config: SegmentConfig = SegmentConfig()
-                     ) -> tuple[str, SkeletonSequence, list[Stroke]]:
-    """The hitting side, the cleaned skeleton with that arm on `right_*`, and its strokes.
-
-    `handedness` "auto": the side of the faster wrist first, then (with a hand model) the side
-    `hands` reads from the strokes found there (or from the main stroke when none counts); the
-    strokes are found again when it differs. `skeleton` is the raw one the features read."""
-    prepared, side = to_right_handed(cleaned, handedness)
-    strokes = strokes_in(prepared, config)
-    if hands is None or handedness != "auto":
-        return side, prepared, strokes
-    contacts = [s.contact for s in strokes] or [main_stroke(prepared, config)[0].contact]
-    found = hands.side(skeleton, contacts)
-    if found == side:
-        return side, prepared, strokes
-    prepared, _ = to_right_handed(cleaned, found)
-    return found, prepared, strokes_in(prepared, config)
-
-
 def _check_model_paths(model: Any, hand_model: Any, contact_model: Any) -> None:
     """The cheap part of the model files' checks, before any work (the rest while pose runs)."""
     for given, kind in ((model, "stroke"), (hand_model, "hand"), (contact_model, "contact")):
@@ -334,7 +285,7 @@ def _check_model_paths(model: Any, hand_model: Any, contact_model: Any) -> None:
             # imported here: the modules load scikit-learn, which the pose start must not wait for
             from tennis_coach.classify.contact import RETRAIN_CONTACTS
             from tennis_coach.classify.handedness import RETRAIN_HANDS
-            from tennis_coach.classify.training import RETRAIN
+            from tennis_coach.classify.model_files import RETRAIN
 
             retrain = {"stroke": RETRAIN, "hand": RETRAIN_HANDS, "contact": RETRAIN_CONTACTS}
             raise InputError(given, f"model file not found ({retrain[kind]})")
@@ -422,7 +373,8 @@ def _load_models(model: Any, correcting: bool, helpers: tuple[Any, Any] = (None,
                  ) -> tuple[Any, Any, Any, Any]:
     """The stroke model, the correction's entry point with its compiled kernel loaded (when
     `correcting`), and the hand and contact models (`helper_models`)."""
-    from tennis_coach.classify.training import StrokeModel, load_model
+    from tennis_coach.classify.helpers import helper_models
+    from tennis_coach.classify.model_files import StrokeModel, load_model
 
     stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
     hands, contacts = helper_models(*helpers)
@@ -433,19 +385,6 @@ def _load_models(model: Any, correcting: bool, helpers: tuple[Any, Any] = (None,
 
     warm_up()
     return stroke_model, correct_stroke, hands, contacts
-
-
-def helper_models(hand_model: Any = None, contact_model: Any = None) -> tuple[Any, Any]:
-    """The hand and contact models from what is given for each: the model, its file, None for
-    the shipped one, or False for none (then None)."""
-    from tennis_coach.classify.contact import ContactModel, load_contact_model
-    from tennis_coach.classify.handedness import HandModel, load_hand_model
-
-    def resolve(given: Any, kind: type, load: Any) -> Any:
-        return None if given is False else given if isinstance(given, kind) else load(given)
-
-    return (resolve(hand_model, HandModel, load_hand_model),
-            resolve(contact_model, ContactModel, load_contact_model))
 
 
 def _library(reference: ReferenceLibrary | str | Path | None) -> tuple[ReferenceLibrary, str]:

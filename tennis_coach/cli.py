@@ -1,6 +1,7 @@
-"""Command-line interface: `tennis-coach demo | pose | simulate ...`.
+"""Command-line interface: `tennis-coach demo | pose | simulate ...`: the parser, and the
+dispatch to the command's module in `tennis_coach.commands`.
 
-Stage modules are imported inside each command so that `tennis-coach --help` starts fast
+A command's module is imported only when it runs, so that `tennis-coach --help` starts fast
 (no mediapipe, torch or matplotlib at start-up). Every user-facing failure is one line on stderr
 and exit code 2; `--debug` shows the traceback instead.
 """
@@ -9,13 +10,15 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import io
 import logging
 import sys
 from pathlib import Path
+from collections.abc import Callable
 from typing import NoReturn
 
-from tennis_coach import __version__
+from tennis_coach.version import __version__
 from tennis_coach.errors import LOGGER, InputError
 
 EXIT_INPUT_ERROR = 2
@@ -242,128 +245,6 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _cmd_demo(args: argparse.Namespace) -> None:
-    from tennis_coach.demo import run_demo
-
-    run_demo(args.outdir, progress=not args.quiet)
-
-
-def _cmd_pose(args: argparse.Namespace) -> None:
-    from tennis_coach.pipeline import PoseOptions, run_pose_command
-
-    options = PoseOptions.from_config(
-        args.config,
-        start_frame=args.start,
-        end_frame=args.end,
-        cutoff_hz=args.cutoff_hz,
-        handedness=args.handedness,
-        slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
-        use_crop=False if args.no_crop else None,
-    )
-    run_pose_command(args.clip, args.outdir, options, write_video=args.video,
-                     progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")
-
-
-def _cmd_simulate(args: argparse.Namespace) -> None:
-    from tennis_coach.control.figures import run_figures
-
-    headline = run_figures(args.figure, args.outdir, args.config)
-    for name in headline:
-        print(f"  {name}: {args.outdir / name}.png, {args.outdir / name}.csv")
-    print(f"headline numbers: {args.outdir / 'figures.json'}")
-
-
-def _cmd_train(args: argparse.Namespace) -> None:
-    from tennis_coach.classify.training import TrainingOptions, train
-
-    options = TrainingOptions(n_blocks=args.blocks, n_particles=args.particles,
-                              n_iterations=args.iterations, cnn_epochs=args.cnn_epochs,
-                              random_state=args.seed)
-    command = (f"tennis-coach train {args.data} -o {args.output} --blocks {args.blocks} "
-               f"--particles {args.particles} --iterations {args.iterations} "
-               f"--cnn-epochs {args.cnn_epochs} --seed {args.seed}")
-    card = train(args.data, args.output, args.cache_dir, options, command,
-                 progress=not args.quiet)
-    cv = card["cv"]
-    print(f"{card['data']['n_clips']} clips, {len(card['data']['classes'])} classes; "
-          f"grouped {args.blocks}-fold CV accuracy {cv['accuracy']:.3f}"
-          + ("" if cv["family_accuracy"] is None
-             else f", 5 stroke families {cv['family_accuracy']:.3f}"))
-    print(f"wrote {args.output} and its model card")
-
-
-def _cmd_analyze(args: argparse.Namespace) -> None:
-    from tennis_coach.analysis import run_analyze_command
-    from tennis_coach.correction.config import load_correction_config
-    from tennis_coach.pipeline import PoseOptions
-
-    auto = args.slow_motion == "auto"
-    options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
-                                      slow_motion=None if auto else args.slow_motion,
-                                      handedness=args.handedness)
-    correction = None if args.no_correction else load_correction_config(
-        args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
-    run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,
-                        progress=not args.quiet, reference=args.reference, correction=correction,
-                        report=args.report, video=args.video, stroke_class=args.stroke,
-                        hand_model=args.hand_model, contact_model=args.contact_model,
-                        slow_motion=args.slow_motion)
-
-
-def _cmd_evaluate(args: argparse.Namespace) -> None:
-    from tennis_coach.evaluation import evaluate
-
-    result = evaluate(args.roster, args.outdir, workers=args.workers, scheduler=args.scheduler,
-                      model=args.model, reference=args.reference, config=args.config,
-                      mode=args.mode, body_mass_kg=args.body_mass_kg,
-                      missing_ok=args.missing_ok, progress=not args.quiet)
-    print(result.describe())
-
-
-def _cmd_serve(args: argparse.Namespace) -> None:
-    try:
-        from tennis_coach.web.server import ServeOptions, serve
-    except ImportError as error:
-        raise InputError("serve", f"the web app needs its extra ({error.name} is missing): "
-                                  "pip install -e \".[web]\"") from None
-    serve(ServeOptions(args.data, args.port, args.host, args.workers, args.scheduler,
-                       args.token, args.max_upload_mb, args.demo))
-
-
-def _cmd_handedness(args: argparse.Namespace) -> None:
-    from tennis_coach.classify.handedness import train_hand_model
-
-    command = (f"tennis-coach handedness train {args.labels} -o {args.output}"
-               + (f" --root {args.root}" if args.root else ""))
-    card = train_hand_model(args.labels, args.output, args.root, args.cache_dir, command,
-                            progress=not args.quiet)
-    print(f"{card['files']} files ({card['hands']['right']} right, {card['hands']['left']} "
-          f"left); leave-one-group-out correct {card['leave_one_group_out']['correct']:.3f}")
-    print(f"wrote {args.output} and its card")
-
-
-def _cmd_contact(args: argparse.Namespace) -> None:
-    from tennis_coach.classify.contact import TOLERANCE_FRAMES, train_contact_model
-
-    command = (f"tennis-coach contact train {args.labels} -o {args.output}"
-               + (f" --root {args.root}" if args.root else ""))
-    card = train_contact_model(args.labels, args.output, args.root, args.cache_dir, command,
-                               progress=not args.quiet)
-    figure = card["leave_one_group_out"][f"within_{TOLERANCE_FRAMES}_frames"]
-    print(f"{card['files']} files; leave-one-group-out: contact within {TOLERANCE_FRAMES} "
-          f"frames of the label in {figure:.1%}")
-    print(f"wrote {args.output} and its card")
-
-
-def _cmd_reference(args: argparse.Namespace) -> None:
-    from tennis_coach.correction.build import run_build_command
-
-    command = f"tennis-coach reference build {args.data} -o {args.output}" + (
-        f" --view-experts {args.view_experts}" if args.view_experts else "")
-    run_build_command(args.data, args.output, args.cache_dir, command, progress=not args.quiet,
-                      view_experts=args.view_experts)
-
-
 def _view_experts(text: str) -> int:
     """--view-experts: 0 (off) or at least `MIN_VIEW_EXPERTS`."""
     from tennis_coach.correction.reference import MIN_VIEW_EXPERTS
@@ -378,10 +259,12 @@ def _view_experts(text: str) -> int:
     return value
 
 
-COMMANDS = {"demo": _cmd_demo, "pose": _cmd_pose, "simulate": _cmd_simulate,
-            "train": _cmd_train, "analyze": _cmd_analyze, "evaluate": _cmd_evaluate,
-            "serve": _cmd_serve,
-            "handedness": _cmd_handedness, "contact": _cmd_contact, "reference": _cmd_reference}
+# The command's module in `tennis_coach.commands` and its function, imported when it runs.
+COMMANDS = {"demo": ("demo", "run"), "pose": ("pose", "run"), "simulate": ("simulate", "run"),
+            "train": ("train", "run"), "analyze": ("analyze", "run"),
+            "evaluate": ("evaluate", "run"), "serve": ("serve", "run"),
+            "handedness": ("train", "run_hands"), "contact": ("train", "run_contacts"),
+            "reference": ("reference", "run")}
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -413,6 +296,12 @@ def _show_warnings(quiet: bool):
         LOGGER.setLevel(saved[2])
 
 
+def _command(name: str) -> Callable[[argparse.Namespace], None]:
+    """The function that runs command `name`, from its module in `tennis_coach.commands`."""
+    module, function = COMMANDS[name]
+    return getattr(importlib.import_module(f"tennis_coach.commands.{module}"), function)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
     with _show_warnings(args.quiet):
@@ -425,7 +314,7 @@ def _run(args: argparse.Namespace) -> int:
         with (contextlib.redirect_stdout(io.StringIO()) if args.quiet
               else contextlib.nullcontext()):
             _check_outputs(args)
-            COMMANDS[args.command](args)
+            _command(args.command)(args)
     except InputError as error:
         if args.debug:
             raise

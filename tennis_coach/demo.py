@@ -1,4 +1,4 @@
-"""`tennis-coach demo`: a good rendered forehand and the same stroke with a known fault, scored.
+"""The demo's rendered strokes and their experts' reference library (`tennis-coach demo`).
 
 No footage is needed. Nine rendered forehands with natural variation (swing and knee amplitudes,
 place in the frame) are the experts of a small reference library, built with the same code as
@@ -10,12 +10,10 @@ printed; the fault must be named ("... knee ... straighter than the target, bend
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from tennis_coach.analysis import AnalysisResult, analyze, helper_models
+from tennis_coach.classify.helpers import helper_models
 from tennis_coach.correction.build import expert_window
 from tennis_coach.correction.reference import ReferenceLibrary, build_library
-from tennis_coach.synth import StrokeParams, render_stroke, write_clip
+from tennis_coach.synth import StrokeParams, render_stroke
 
 EXPERT_VARIANTS = [StrokeParams(swing_scale=swing, knee_scale=knee, position=(x, 0.5), seed=k)
                    for k, (swing, knee, x) in enumerate(
@@ -33,28 +31,3 @@ def demo_library() -> ReferenceLibrary:
                              contact_model=contacts)
                for k, params in enumerate(EXPERT_VARIANTS)]
     return build_library({"forehand": windows}, {"name": "rendered experts (demo)"})
-
-
-def run_demo(outdir: Path, progress: bool = True) -> dict[str, AnalysisResult]:
-    """Render, analyze and print the good and the faulty forehand; write their analyses."""
-    outdir.mkdir(parents=True, exist_ok=True)
-    library = demo_library()
-    library.save(outdir / "demo_references.json")
-    results = {}
-    for name, params in (("good_forehand", GOOD), ("stiff_knees_forehand", STIFF_KNEES)):
-        paths = write_clip(render_stroke(params), outdir / name)
-        result = analyze(paths["video"], handedness="right", reference=library,
-                         stroke_class="forehand", progress=progress)
-        result.save(outdir / f"{name}.analysis.json")
-        results[name] = result
-        print(result.summary())
-    good, faulty = (_score(results[k]) for k in ("good_forehand", "stiff_knees_forehand"))
-    print(f"good forehand {good:.0f}/100, knees kept straight {faulty:.0f}/100 "
-          f"(reference: {len(EXPERT_VARIANTS)} rendered experts); files in {outdir}")
-    return results
-
-
-def _score(result: AnalysisResult) -> float:
-    scored = [s.correction.assessment.score for s in result.strokes
-              if s.correction is not None and s.correction.scored]
-    return max(scored) if scored else float("nan")

@@ -33,7 +33,7 @@ summarised the same way; the shipped models do not use them (docs/classify.md).
 
 `mirror_pair` gives the features of a stroke and of its mirror image, both read as right-handed;
 the classifier is trained on both and averages its probabilities over both
-(`classify.training.MirrorAveragedClassifier`), so its answer does not depend on handedness.
+(`classify.ensemble.MirrorAveragedClassifier`), so its answer does not depend on handedness.
 """
 
 from __future__ import annotations

@@ -46,8 +46,8 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import maximum_filter, median_filter
 
-from tennis_coach.pose.sequence import SkeletonSequence, add_derived_joints
-from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS
+from tennis_coach.pose.sequence import SkeletonSequence
+from tennis_coach.pose.skeleton import JOINT_INDEX, MIRROR_PAIRS, add_derived_joints
 
 SIDES = ("right", "left")
 HAMPEL_PASSES = 3

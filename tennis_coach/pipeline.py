@@ -8,7 +8,6 @@ skeleton (from video or from a keypoint file) into cleaned keypoints, angles and
 from __future__ import annotations
 
 import importlib
-import json
 import math
 import threading
 import time
@@ -23,8 +22,7 @@ import pandas as pd
 
 from tennis_coach import kinematics
 from tennis_coach.config import build, load_toml, override
-from tennis_coach.errors import InputError, warn
-from tennis_coach.files import OutputSet, check_output_dir, output_stem, write_atomic
+from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
@@ -39,12 +37,6 @@ FRAME_LISTENERS: list[Callable[[int, int | None], None]] = []
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
 MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
-# What `pose` writes for a clip `<stem>.mp4`: output key -> file name suffix.
-POSE_OUTPUTS = {
-    "keypoints_json": ".keypoints.json", "keypoints_csv": ".keypoints.csv",
-    "raw_keypoints_json": ".raw_keypoints.json", "angles_csv": ".angles.csv",
-    "angles_png": ".angles.png", "video": ".annotated.mp4", "summary": ".summary.json",
-}
 
 
 @dataclass(frozen=True)
@@ -407,80 +399,6 @@ def angles_from_skeleton(raw: SkeletonSequence, options: PoseOptions = PoseOptio
                       handedness, report)
 
 
-def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video: bool = False,
-                     progress: bool = True, auto_slow_motion: bool = False) -> dict[str, Any]:
-    """`tennis-coach pose`: keypoints, angles, plot (and an annotated video) in `outdir`.
-
-    With `auto_slow_motion` the clip's slow-motion factor is the one its ball's fall gives
-    (`tennis_coach.slow_motion`; a video only). The outputs replace those of an earlier run on
-    the same clip all together (`OutputSet`).
-    """
-    clip = Path(clip)
-    if write_video and clip.suffix.lower() in KEYPOINT_SUFFIXES:
-        raise InputError(clip, "--video needs a video input, not a keypoint file")
-    if auto_slow_motion:
-        from tennis_coach.slow_motion import check_measurable_input, estimate_slow_motion
-
-        check_measurable_input(clip)
-    check_output_dir(outdir)
-    raw, run = load_skeleton(clip, replace(options, slow_motion=1.0) if auto_slow_motion
-                             else options, progress)
-    estimate = None
-    if auto_slow_motion:
-        estimate = estimate_slow_motion(clip, raw, start_frame=options.start_frame,
-                                        end_frame=options.end_frame,
-                                        max_side_px=options.max_side_px)
-        raw = at_real_time(raw, estimate.factor)  # a faster rate: the cutoff stays valid
-    result = angles_from_skeleton(raw, options)
-    stem = output_stem(clip)
-    with OutputSet(outdir, replaces=[f"{stem}{suffix}" for suffix in POSE_OUTPUTS.values()]) as outputs:
-        files = write_pose_outputs(result, outputs, stem)
-        if write_video:
-            from tennis_coach.report.annotated_video import write_annotated_video
-
-            name = f"{stem}.annotated.mp4"
-            write_annotated_video(clip, result, run.boxes_px, options, outputs.path(name))
-            files["video"] = str(outputs.final(name))
-        summary = _summary(clip, result, run, files)
-        if estimate is not None:
-            summary["slow_motion_estimate"] = estimate.to_dict()
-        name = f"{stem}.summary.json"
-        write_atomic(outputs.path(name), json.dumps(summary, indent=2))
-    if summary["warning"]:
-        warn(clip, summary["warning"])
-    _print_summary(summary)
-    return summary
-
-
-def write_pose_outputs(result: PoseResult, outputs: OutputSet, stem: str) -> dict[str, str]:
-    """Keypoints (JSON, CSV), angles CSV with velocities, and the angle plot (none for a clip
-    too short for curves, `short_clip_warning`), into `outputs`; returns their final paths."""
-    from tennis_coach.report.angles_plot import plot_angles
-
-    names = {key: f"{stem}{suffix}" for key, suffix in POSE_OUTPUTS.items()}
-    result.cleaned.save(outputs.path(names["keypoints_json"]))
-    result.cleaned.save(outputs.path(names["keypoints_csv"]))
-    result.raw.save(outputs.path(names["raw_keypoints_json"]))
-    table = result.angles.merge(result.velocities, on="time_s")
-    table.insert(0, "frame", result.cleaned.frame_index)  # the source video's frame numbers
-    write_atomic(outputs.path(names["angles_csv"]), table.to_csv(index=False, float_format="%.3f"))
-    written = ["keypoints_json", "keypoints_csv", "raw_keypoints_json", "angles_csv"]
-    if short_clip_warning(result.cleaned.n_frames) is None:
-        plot_angles(result.angles, result.handedness, outputs.path(names["angles_png"]),
-                    title=plot_title(stem))
-        written.append("angles_png")
-    return {key: str(outputs.final(names[key])) for key in written}
-
-
-def plot_title(text: str) -> str:
-    """`text` as matplotlib draws it: `$` escaped (no mathtext), glyphs the font lacks as `?`."""
-    from matplotlib import font_manager, ft2font
-
-    font = ft2font.FT2Font(font_manager.findfont(font_manager.FontProperties()))
-    return "".join("?" if not font.get_char_index(ord(c)) else "\\$" if c == "$" else c
-                   for c in text)
-
-
 def detection_warning(n_detected: int, n_frames: int,
                       min_fraction: float = MIN_DETECTION_FRACTION) -> str | None:
     """The warning for a clip whose skeleton was found in under `min_fraction` of its frames."""
@@ -496,36 +414,3 @@ def short_clip_warning(n_frames: int) -> str | None:
         return None
     return (f"{n_frames} frame: too short for angular velocities and the angle plot (at least "
             f"{kinematics.MIN_GRADIENT_FRAMES} frames): keypoints and angles only")
-
-
-def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -> dict[str, Any]:
-    summary: dict[str, Any] = {
-        "input": str(clip), "frames": result.raw.n_frames, "fps": result.raw.fps,
-        "frames_with_skeleton": int(result.raw.detected().sum()),
-        "warning": (detection_warning(int(result.raw.detected().sum()), result.raw.n_frames)
-                    or short_clip_warning(result.raw.n_frames)),
-        "handedness": result.handedness, "cleaning": asdict(result.report),
-        "cleaning_summary": (ALREADY_CLEANED if result.raw.cleaned else result.report.summary()),
-        "files": files,
-    }
-    if run is not None:
-        summary.update({
-            "elapsed_s": round(run.elapsed_s, 3),
-            "frames_per_s": round(run.n_frames / run.elapsed_s, 2) if run.elapsed_s else None,
-            "pose_on_crop_fraction": round(float(run.used_crop.mean()), 4),
-            "foreground_ms_median": (round(float(np.median(run.foreground_ms)), 3)
-                                     if run.foreground_ms.size else None),
-            "variable_frame_rate": run.variable_frame_rate,
-        })
-    return summary
-
-
-def _print_summary(summary: dict[str, Any]) -> None:
-    print(f"{summary['input']}: {summary['frames_with_skeleton']}/{summary['frames']} frames with "
-          f"a skeleton, {summary['handedness']}-handed; {summary['cleaning_summary']}")
-    estimate = summary.get("slow_motion_estimate")
-    if estimate:
-        print(f"  slow motion x{estimate['factor']:g} from the ball's fall" if estimate["measured"]
-              else "  no ball flight to measure: real time assumed")
-    for name, path in summary["files"].items():
-        print(f"  {name:>18}: {path}")

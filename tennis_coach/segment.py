@@ -31,16 +31,17 @@ Seconds are those of the sequence's frame rate: give a slow-motion clip at its r
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.signal import find_peaks, peak_prominences
 
-from tennis_coach.features import body_frame, contact_frame, prepare
-from tennis_coach.kinematics import MIN_GRADIENT_FRAMES
+from tennis_coach.features import FeatureConfig, body_frame, contact_frame, prepare
+from tennis_coach.kinematics import MIN_GRADIENT_FRAMES, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -207,6 +208,42 @@ def main_stroke(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfi
     if strokes:
         return max(strokes, key=lambda s: s.peak_speed), True
     return stroke_at(prepared, contact_frame(prepared), config), False
+
+
+class HandReader(Protocol):
+    """What reads the hitting side from a clip's strokes (`classify.handedness.HandModel`)."""
+
+    def side(self, skeleton: SkeletonSequence, contacts: list[int]) -> str: ...
+
+
+def side_and_strokes(skeleton: SkeletonSequence, cleaned: SkeletonSequence, handedness: str,
+                     hands: HandReader | None, config: SegmentConfig = SegmentConfig()
+                     ) -> tuple[str, SkeletonSequence, list[Stroke]]:
+    """The hitting side, the cleaned skeleton with that arm on `right_*`, and its strokes.
+
+    `handedness` "auto": the side of the faster wrist first, then (with a hand model) the side
+    `hands` reads from the strokes found there (or from the main stroke when none counts); the
+    strokes are found again when it differs. `skeleton` is the raw one the features read."""
+    prepared, side = to_right_handed(cleaned, handedness)
+    strokes = strokes_in(prepared, config)
+    if hands is None or handedness != "auto":
+        return side, prepared, strokes
+    contacts = [s.contact for s in strokes] or [main_stroke(prepared, config)[0].contact]
+    found = hands.side(skeleton, contacts)
+    if found == side:
+        return side, prepared, strokes
+    prepared, _ = to_right_handed(cleaned, found)
+    return found, prepared, strokes_in(prepared, config)
+
+
+def stroke_contacts(skeletons: Sequence[SkeletonSequence],
+                    config: FeatureConfig = FeatureConfig()) -> list[int]:
+    """The contact of each one-stroke clip as the segmenter finds it on the faster wrist's side
+    (its most prominent stroke, else the wrist's peak speed), the windows `analyze` classifies.
+
+    (Taking them on the side the hand model reads instead, as `analyze` segments, was measured
+    and not kept: block CV through analyze 0.821 against 0.836 for these.)"""
+    return [main_stroke(prepare(skeleton, "auto", config))[0].contact for skeleton in skeletons]
 
 
 def smoothed_speed(prepared: SkeletonSequence, config: SegmentConfig = SegmentConfig()

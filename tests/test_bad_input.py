@@ -14,7 +14,8 @@ import tennis_coach
 
 from conftest import run_cli, write_video
 from tennis_coach.errors import InputError
-from tennis_coach.pipeline import PoseOptions, extract_skeleton, run_pose_command
+from tennis_coach.commands.pose import run_pose_command
+from tennis_coach.pipeline import extract_skeleton, PoseOptions
 from tennis_coach.pose import load_keypoints
 from tennis_coach.pose.skeleton import COCO17_JOINTS
 from tennis_coach.synth import StrokeParams, render_background, render_stroke, write_clip

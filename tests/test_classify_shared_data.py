@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from tennis_coach.classify import PSOSVC
-from tennis_coach.classify.training import DEFAULT_MODEL, match_shots
+from tennis_coach.classify.model_files import DEFAULT_MODEL
+from tennis_coach.datasets import match_shots
 from tennis_coach.cli import main
 from tennis_coach.features import stroke_features
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints

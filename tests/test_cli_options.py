@@ -15,7 +15,8 @@ import pytest
 from conftest import run_cli
 from tennis_coach.cli import _build_parser, main
 from tennis_coach.errors import InputError
-from tennis_coach.pipeline import PoseOptions, detection_warning, run_pose_command
+from tennis_coach.commands.pose import run_pose_command
+from tennis_coach.pipeline import detection_warning, PoseOptions
 from tennis_coach.pose import SkeletonSequence
 from tennis_coach.synth import StrokeParams, render_stroke
 
@@ -101,14 +102,14 @@ def test_start_end_select_frame_numbers_of_a_keypoint_file(tmp_path, truth):
 # ----- precedence: defaults < config file < command line ---------------------------------------
 @pytest.fixture
 def captured(monkeypatch) -> dict:
-    """Replace the stage entry points by recorders of what the CLI gives them."""
-    import tennis_coach.analysis
-    import tennis_coach.pipeline
+    """Replace the commands' entry points by recorders of what the CLI gives them."""
+    import tennis_coach.commands.analyze
+    import tennis_coach.commands.pose
 
     seen: dict = {}
-    monkeypatch.setattr(tennis_coach.pipeline, "run_pose_command",
+    monkeypatch.setattr(tennis_coach.commands.pose, "run_pose_command",
                         lambda clip, outdir, options, **kw: seen.update(options=options))
-    monkeypatch.setattr(tennis_coach.analysis, "run_analyze_command",
+    monkeypatch.setattr(tennis_coach.commands.analyze, "run_analyze_command",
                         lambda clip, outdir, model, handedness, options, *a, **kw:
                         seen.update(options=options, handedness=handedness))
     return seen

@@ -12,8 +12,8 @@ import pytest
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles, body_side
 from tennis_coach.correction.compare import Deviation
 from tennis_coach.correction.correct import correct_stroke
-from tennis_coach.correction.reference import (CONTACT_INDEX, GRID_S, ReferenceLibrary,
-                                               StrokeWindow, align, build_library)
+from tennis_coach.correction.reference import build_library, ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.time_grid import align, CONTACT_INDEX, GRID_S
 from tennis_coach.correction.scoring import assess
 from tennis_coach.correction.target import CorrectionConfig, reachable_targets
 from tennis_coach.errors import InputError

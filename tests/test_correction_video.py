@@ -12,7 +12,7 @@ import pytest
 from tennis_coach.analysis import analyze
 from tennis_coach.cli import main
 from tennis_coach.correction.chains import body_side
-from tennis_coach.correction.reference import GRID_S
+from tennis_coach.correction.time_grid import GRID_S
 from tennis_coach.kinematics import joint_angles
 from tennis_coach.report.annotated_video import (GHOST_LIMBS, TEXT_BOX_BGR, draw_correction_frame,
                                                  draw_skeleton, ghost_pose, stroke_overlays,

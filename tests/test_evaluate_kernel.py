@@ -76,11 +76,11 @@ def test_table_matrix_holds_every_constant_once():
     matrix = kernel.table_matrix(tables)
     assert matrix.shape == (8, kernel.TABLE_COLUMNS)
     plant, nominal, gains, load, compliance = kernel._row_tables(matrix, 5)
-    assert plant == kernel._chain_of(tables.plant, 5)
-    assert nominal == kernel._chain_of(tables.nominal, 5)
-    assert gains == kernel._gains_of(tables.gains, 5)
-    assert load == kernel._load_of(tables.load, 5)
-    assert compliance == kernel._compliance_of(tables.compliance, 5)
+    assert plant == kernel.chain_of(tables.plant, 5)
+    assert nominal == kernel.chain_of(tables.nominal, 5)
+    assert gains == kernel.gains_of(tables.gains, 5)
+    assert load == kernel.load_of(tables.load, 5)
+    assert compliance == kernel.compliance_of(tables.compliance, 5)
 
 
 def test_a_diverging_member_is_reported_in_parallel_too():

@@ -245,8 +245,8 @@ def test_absurd_shoulders_give_no_overflow_in_the_derived_neck():
 @pytest.fixture(scope="module")
 def models() -> dict[str, Any]:
     """The shipped stroke, hand and contact models and reference library, loaded once."""
-    from tennis_coach.analysis import helper_models
-    from tennis_coach.classify.training import load_model
+    from tennis_coach.classify.helpers import helper_models
+    from tennis_coach.classify.model_files import load_model
     from tennis_coach.correction.reference import default_library_path, load_library
 
     hands, contacts = helper_models()

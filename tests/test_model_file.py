@@ -11,15 +11,10 @@ import numpy as np
 import pytest
 
 from tennis_coach.classify import PSOSVC
-from tennis_coach.classify.training import (
-    DEFAULT_MODEL,
-    MirrorAveragedClassifier,
-    StrokeModel,
-    TrainingOptions,
-    load_model,
-    pose_cache_path,
-    train,
-)
+from tennis_coach.classify.ensemble import MirrorAveragedClassifier
+from tennis_coach.classify.model_files import DEFAULT_MODEL, load_model, StrokeModel
+from tennis_coach.classify.training import train, TrainingOptions
+from tennis_coach.datasets import pose_cache_path
 from tennis_coach.errors import InputError
 
 MARKER_NAME = "code_ran.txt"

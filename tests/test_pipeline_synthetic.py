@@ -176,7 +176,7 @@ def test_pose_in_a_forked_process_gives_the_same_analysis_and_errors(rendered, t
 
 
 def test_demo_command(tmp_path):
-    from tennis_coach.demo import run_demo
+    from tennis_coach.commands.demo import run_demo
 
     results = run_demo(tmp_path, progress=False)
     good, faulty = (results[k].strokes[0].correction for k in ("good_forehand",

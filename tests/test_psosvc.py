@@ -13,7 +13,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from tennis_coach.classify import PSOSVC
 from tennis_coach.classify.psosvc import svc_pipeline
-from tennis_coach.classify.training import MirrorAveragedClassifier
+from tennis_coach.classify.ensemble import MirrorAveragedClassifier
 
 
 def small(**params) -> PSOSVC:

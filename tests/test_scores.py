@@ -11,8 +11,8 @@ from tennis_coach.correction.chains import CHANNELS
 from tennis_coach.correction.compare import Deviation
 from tennis_coach.classify.confidence import is_uncertain, likely_classes, uncertain_text
 from tennis_coach.correction.correct import correct_stroke, correction_dict
-from tennis_coach.correction.reference import (CONTACT_INDEX, GRID_S, ReferenceLibrary,
-                                               build_library)
+from tennis_coach.correction.reference import build_library, ReferenceLibrary
+from tennis_coach.correction.time_grid import CONTACT_INDEX, GRID_S
 from tennis_coach.correction.scoring import HALF_SCORE_Z, assess, score_of, soft_max
 from tennis_coach.correction.view import stroke_view, view_of
 from tennis_coach.kinematics import to_right_handed

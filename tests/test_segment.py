@@ -116,7 +116,7 @@ def test_to_dict_reports_frames_and_times():
 
 def test_analyze_finds_and_names_strokes_of_a_keypoint_file(tmp_path):
     from tennis_coach.analysis import analyze
-    from tennis_coach.classify.training import DEFAULT_MODEL
+    from tennis_coach.classify.model_files import DEFAULT_MODEL
 
     if not DEFAULT_MODEL.is_file():
         pytest.skip(f"shipped model {DEFAULT_MODEL} absent")

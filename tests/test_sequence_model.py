@@ -99,7 +99,7 @@ class NoTorch:
             raise ModuleNotFoundError(name)
 
 sys.meta_path.insert(0, NoTorch())
-from tennis_coach.classify.training import load_model
+from tennis_coach.classify.model_files import load_model
 from tennis_coach.features import feature_names
 
 model = load_model()
@@ -128,12 +128,12 @@ def test_train_without_torch_stops_at_once_with_one_line(tmp_path, capsys, monke
 
 def test_loading_a_model_does_not_import_torch():
     """skops lists scikit-learn's estimators at import, which would import an installed torch
-    (over a second of every `analyze`); `training.skops_io` keeps it out."""
+    (over a second of every `analyze`); `model_files.skops_io` keeps it out."""
     import subprocess
     import sys
 
     script = ("import sys\n"
-              "from tennis_coach.classify.training import load_model\n"
+              "from tennis_coach.classify.model_files import load_model\n"
               "load_model()\n"
               "print(sorted(m for m in ('torch', 'skops.io') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

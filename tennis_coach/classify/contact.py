@@ -36,7 +36,7 @@ from tennis_coach.kinematics import MIN_GRADIENT_FRAMES
 from tennis_coach.models import CONTACT_MODEL_FILE, shipped_path
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import (SegmentConfig, Stroke, clip_span, moved_contacts,
-                                  search_spans, smoothed_speed)
+                                  search_spans, side_and_strokes, smoothed_speed)
 
 CONTACT_MODEL_FORMAT = "tennis_coach.contact_model/1"
 DEFAULT_CONTACT_MODEL_FILE = CONTACT_MODEL_FILE
@@ -98,7 +98,7 @@ class ContactModel:
         return out
 
     def save(self, path: str | Path) -> Path:
-        from tennis_coach.classify.training import write_skops
+        from tennis_coach.classify.model_files import write_skops
 
         return write_skops(self, path)
 
@@ -110,8 +110,8 @@ def default_contact_model_path() -> Path:
 
 def load_contact_model(path: str | Path | None = None) -> ContactModel:
     """A model written by `ContactModel.save` (default: the shipped one), read like stroke
-    models (`classify.training.read_skops`: trusted types only)."""
-    from tennis_coach.classify.training import read_skops
+    models (`classify.model_files.read_skops`: trusted types only)."""
+    from tennis_coach.classify.model_files import read_skops
 
     return read_skops(Path(path) if path is not None else default_contact_model_path(),
                       ContactModel, CONTACT_MODEL_FORMAT, "contact model", RETRAIN_CONTACTS)
@@ -142,9 +142,8 @@ def labelled_clips(labels: LabelledFiles, cache_dir: Path, hands: Any = None,
                    progress: bool = True) -> list[LabelledClip]:
     """Each file's skeleton as `analyze` prepares it (cleaned; hitting side read by the hand
     model `hands`, default the shipped one) and its whole span, away from the clip's ends."""
-    from tennis_coach.analysis import side_and_strokes
     from tennis_coach.classify.handedness import load_hand_model
-    from tennis_coach.classify.training import cached_skeleton
+    from tennis_coach.datasets import cached_skeleton
     from tennis_coach.kinematics import clean
 
     hands = load_hand_model() if hands is None else hands
@@ -186,7 +185,7 @@ def train_contact_model(labels_csv: str | Path, model_path: str | Path,
                         command: str = "", progress: bool = True) -> dict[str, Any]:
     """Leave-one-group-out figures, fit on every labelled file, write the model and its card
     (`<model>.card.json`); returns the card."""
-    from tennis_coach.classify.training import library_versions
+    from tennis_coach.classify.model_files import library_versions
 
     labels = read_contact_labels(labels_csv, root)
     clips = labelled_clips(labels, Path(cache_dir), progress=progress)

@@ -1,5 +1,5 @@
-"""The default stroke classifier: the PSO-tuned SVM, extremely randomised trees and a 1D-CNN,
-calibrated.
+"""The default stroke classifier (the PSO-tuned SVM, extremely randomised trees and a 1D-CNN,
+calibrated) and `MirrorAveragedClassifier`, the mirror-image wrapper of each member.
 
 `StrokeEnsemble` averages the class probabilities of mirror-averaged members fitted on the
 same (n, 2, F) mirror-pair features: `PSOSVC` (the paper's PSO-tuned RBF SVM; its PSO search
@@ -23,9 +23,50 @@ from sklearn.ensemble import ExtraTreesClassifier
 
 from tennis_coach.classify.psosvc import PSOSVC
 from tennis_coach.classify.sequence_model import SequenceCNNClassifier
+from tennis_coach.classify.validation import fit_with_groups
 
 MIN_CALIBRATION_GROUPS = 3
 TEMPERATURE_BOUNDS = (0.05, 5.0)
+
+
+class MirrorAveragedClassifier(ClassifierMixin, BaseEstimator):
+    """Wraps a classifier so it sees each stroke and its mirror image (`features.mirror_pair`).
+
+    `fit` takes X of shape (n, 2, ...): both members of a pair get the stroke's label (and
+    group, so a stroke and its mirror never straddle folds). `predict_proba` averages the
+    probabilities over the pair, so a stroke and its mirror image get the same answer: a
+    left-handed forehand is read like a right-handed one without any handedness flag.
+    """
+
+    def __init__(self, estimator: Any = None):
+        self.estimator = estimator
+
+    def fit(self, X: Any, y: Any, groups: Any = None) -> "MirrorAveragedClassifier":
+        X = self._pairs(X)
+        y = np.repeat(np.asarray(y), 2)
+        self.estimator_ = clone(self.estimator if self.estimator is not None else PSOSVC())
+        flat = X.reshape(-1, *X.shape[2:])
+        if groups is not None:
+            fit_with_groups(self.estimator_, flat, y, np.repeat(np.asarray(groups), 2))
+        else:
+            self.estimator_.fit(flat, y)
+        self.classes_ = self.estimator_.classes_
+        return self
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        X = self._pairs(X)
+        proba = self.estimator_.predict_proba(X.reshape(-1, *X.shape[2:]))
+        return proba.reshape(len(X), 2, -1).mean(axis=1)
+
+    def predict(self, X: Any) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+    @staticmethod
+    def _pairs(X: Any) -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        if X.ndim < 3 or X.shape[1] != 2:
+            raise ValueError(f"expected (n_strokes, 2, ...) mirror pairs, got shape {X.shape}")
+        return X
 
 
 def tempered(proba: np.ndarray, temperature: float) -> np.ndarray:
@@ -67,8 +108,6 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
 
     # ----- internals ---------------------------------------------------------------------------
     def _fit_members(self, X: np.ndarray, y: np.ndarray, groups: Any) -> list:
-        from tennis_coach.classify.training import MirrorAveragedClassifier
-
         svm = MirrorAveragedClassifier(PSOSVC(n_particles=self.n_particles,
                                               n_iterations=self.n_iterations,
                                               random_state=self.random_state))

@@ -113,7 +113,7 @@ class HandModel:
         return "left" if self.margins(skeleton, contacts).sum() < 0 else "right"
 
     def save(self, path: str | Path) -> Path:
-        from tennis_coach.classify.training import write_skops
+        from tennis_coach.classify.model_files import write_skops
 
         return write_skops(self, path)
 
@@ -125,8 +125,8 @@ def default_hand_model_path() -> Path:
 
 def load_hand_model(path: str | Path | None = None) -> HandModel:
     """A model written by `HandModel.save` (default: the shipped one), read like stroke models
-    (`classify.training.read_skops`: trusted types only)."""
-    from tennis_coach.classify.training import read_skops
+    (`classify.model_files.read_skops`: trusted types only)."""
+    from tennis_coach.classify.model_files import read_skops
 
     return read_skops(Path(path) if path is not None else default_hand_model_path(), HandModel,
                       HAND_MODEL_FORMAT, "hand model", RETRAIN_HANDS)
@@ -144,7 +144,8 @@ def label_pairs(labels: LabelledFiles, cache_dir: Path, config: FeatureConfig = 
                 progress: bool = True) -> np.ndarray:
     """(n, 2, F) mirror pairs of each file's main stroke, at the contact `analyze` finds
     before it knows the hand (the wrist-speed side), as `HandModel.margins` sees them."""
-    from tennis_coach.classify.training import cached_skeleton, stroke_contacts
+    from tennis_coach.datasets import cached_skeleton
+    from tennis_coach.segment import stroke_contacts
 
     pairs = []
     for path in tqdm(labels.paths, desc="hand features", disable=not progress):
@@ -168,7 +169,7 @@ def train_hand_model(labels_csv: str | Path, model_path: str | Path,
                      command: str = "", progress: bool = True) -> dict[str, Any]:
     """Leave-one-group-out figures, fit on every labelled file, write the model and its card
     (`<model>.card.json`); returns the card."""
-    from tennis_coach.classify.training import library_versions
+    from tennis_coach.classify.model_files import library_versions
 
     labels = read_hand_labels(labels_csv, root)
     config = FeatureConfig()

@@ -25,137 +25,14 @@ prange cannot give NamedTuples of arrays, reads them from one plain matrix). Inp
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numba
 import numpy as np
 
-# fastmath=False and float64 everywhere: no reassociation, no FMA contraction. error_model
-# "numpy": a division by zero gives inf/nan (the divergence check reports it) instead of raising.
-JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
-
-STATE_SIZE = 10
-# The recorded signals, in this order along the first axis of `outputs` (SimulationResult's).
-SIGNALS = ("reference_rad", "desired_rad", "angle_rad", "velocity_rad_s", "error_rad",
-           "sliding_rad_s", "torque_nm", "disturbance_nm", "estimate_nm",
-           "lumped_disturbance_nm", "interaction_nm")
-
-Pair = tuple[float, float]  # one value per joint (proximal, distal)
-
-
-class Chain(NamedTuple):
-    """The coefficients of H, C and G of one model (the plant or the nominal model)."""
-
-    phi1: float
-    phi2: float
-    phi3: float
-    gravity_proximal: float  # g Phi4, N m
-    gravity_distal: float  # g Phi3 / a_th = g m2 l_c2, N m
-
-
-class Gains(NamedTuple):
-    """The controller's constants (eqs. 25, 31) and the observer gain c (eq. 33)."""
-
-    surface: Pair  # K of s = e' + K e, 1/s
-    fixed_switching: Pair  # Gamma, N m, when it is given rather than from eq. 31
-    inertia_bound: tuple[float, float, float]  # max |dH11|, |dH12|, |dH22|, kg m^2
-    coriolis_bound: float  # |dPhi3|: |dC_ij| <= |dPhi3| x (the speed in C_ij)
-    switching_offset: Pair  # max |dG| + |dd|max of eq. 31, N m
-    observer: float  # c
-
-
-class Load(NamedTuple):
-    """The disturbance d = coulomb sgn(th') + viscous th' + constant (eq. 49, ConstantTorque)."""
-
-    coulomb: Pair
-    viscous: Pair
-    constant: Pair
-
-
-class Compliance(NamedTuple):
-    """Admittance M, B, K, alpha (eq. 54) and the human coupling K_he, B_he (eq. 55)."""
-
-    inertia: Pair
-    damping: Pair
-    stiffness: Pair
-    torque_gain: Pair
-    coupling_stiffness: Pair
-    coupling_damping: Pair
-
-
-class Options(NamedTuple):
-    """What the whole batch shares."""
-
-    step_s: float
-    record_every: int
-    saturation: bool  # sw = sat(s / phi); False: sgn(s)
-    boundary_layer: float  # phi, rad/s
-    fixed_switching: bool  # Gamma given (Gains.fixed_switching); False: eq. 31
-    observer_enabled: bool  # False: d-hat = 0
-
-
-class Inputs(NamedTuple):
-    """Samples on the half-step grid of the steps being integrated, (2 steps + 1, batch or 1, 2).
-
-    `human_*` are given for eq. 55, or `interaction` (a measured T_int); shape (0, 1, 2) when not.
-    """
-
-    reference_angle: np.ndarray
-    reference_velocity: np.ndarray
-    reference_acceleration: np.ndarray
-    human_angle: np.ndarray
-    human_velocity: np.ndarray
-    interaction: np.ndarray
-
-
-class Tables(NamedTuple):
-    """The per-trajectory constants: each field a NamedTuple above whose fields are arrays."""
-
-    plant: Chain
-    nominal: Chain
-    gains: Gains
-    load: Load
-    compliance: Compliance
-
-
-# --- one trajectory's constants -------------------------------------------------------------
-
-@numba.njit(**JIT)
-def _pair(values: np.ndarray, b: int) -> Pair:
-    return values[b, 0], values[b, 1]
-
-
-@numba.njit(**JIT)
-def _chain_of(table: Chain, b: int) -> Chain:
-    return Chain(table.phi1[b], table.phi2[b], table.phi3[b], table.gravity_proximal[b],
-                 table.gravity_distal[b])
-
-
-@numba.njit(**JIT)
-def _gains_of(table: Gains, b: int) -> Gains:
-    bound = table.inertia_bound
-    return Gains(_pair(table.surface, b), _pair(table.fixed_switching, b),
-                 (bound[b, 0], bound[b, 1], bound[b, 2]), table.coriolis_bound[b],
-                 _pair(table.switching_offset, b), table.observer[b])
-
-
-@numba.njit(**JIT)
-def _load_of(table: Load, b: int) -> Load:
-    return Load(_pair(table.coulomb, b), _pair(table.viscous, b), _pair(table.constant, b))
-
-
-@numba.njit(**JIT)
-def _compliance_of(table: Compliance, b: int) -> Compliance:
-    return Compliance(_pair(table.inertia, b), _pair(table.damping, b),
-                      _pair(table.stiffness, b), _pair(table.torque_gain, b),
-                      _pair(table.coupling_stiffness, b), _pair(table.coupling_damping, b))
-
-
-@numba.njit(**JIT)
-def _sample(samples: np.ndarray, k: int, b: int) -> Pair:
-    """Half-step `k` of an input for trajectory `b` (row 0 when the batch shares it)."""
-    row = b if samples.shape[1] > 1 else 0
-    return samples[k, row, 0], samples[k, row, 1]
+from tennis_coach.control.kernel_types import (JIT, SIGNALS, STATE_SIZE, Chain, Compliance,
+                                               Gains, Inputs, Load, Options, Pair, Tables,
+                                               chain_of, compliance_of, gains_of, load_of,
+                                               pair_of, sample_of)
 
 
 # --- the model's equations ------------------------------------------------------------------
@@ -290,10 +167,10 @@ def _friction(load: Load, w1: float, w2: float) -> Pair:
 def _interaction(compliance: Compliance, inputs: Inputs, k: int, b: int, x: np.ndarray) -> Pair:
     """T_int: measured, from the human's motion (eq. 55), or 0 when the admittance is off."""
     if inputs.interaction.shape[0] > 0:
-        return _sample(inputs.interaction, k, b)
+        return sample_of(inputs.interaction, k, b)
     if inputs.human_angle.shape[0] > 0:
-        angle1, angle2 = _sample(inputs.human_angle, k, b)
-        velocity1, velocity2 = _sample(inputs.human_velocity, k, b)
+        angle1, angle2 = sample_of(inputs.human_angle, k, b)
+        velocity1, velocity2 = sample_of(inputs.human_velocity, k, b)
         stiffness, damping = compliance.coupling_stiffness, compliance.coupling_damping
         return (stiffness[0] * (angle1 - x[0]) + damping[0] * (velocity1 - x[2]),
                 stiffness[1] * (angle2 - x[1]) + damping[1] * (velocity2 - x[3]))
@@ -320,9 +197,9 @@ def derivative(x: np.ndarray, k: int, b: int, disturbance: Pair, inputs: Inputs,
     the way into `signals` (len(SIGNALS), 2). `disturbance` is d at this state."""
     interaction = _interaction(compliance, inputs, k, b, x)
     correction_acc = _correction_acceleration(compliance, x, interaction)
-    reference = _sample(inputs.reference_angle, k, b)
-    reference_velocity = _sample(inputs.reference_velocity, k, b)
-    reference_acceleration = _sample(inputs.reference_acceleration, k, b)
+    reference = sample_of(inputs.reference_angle, k, b)
+    reference_velocity = sample_of(inputs.reference_velocity, k, b)
+    reference_acceleration = sample_of(inputs.reference_acceleration, k, b)
     desired = (reference[0] + x[6], reference[1] + x[7])  # th_d = th_r + dth
     desired_velocity = (reference_velocity[0] + x[8], reference_velocity[1] + x[9])
     desired_acceleration = (reference_acceleration[0] + correction_acc[0],
@@ -393,9 +270,9 @@ def integrate(states: np.ndarray, first_step: int, stop_step: int, final: bool,
     for b in range(states.shape[0]):
         if diverged_step[b] < 0:
             diverged_step[b] = _integrate_one(
-                states[b], b, first_step, stop_step, final, inputs, _chain_of(tables.plant, b),
-                _chain_of(tables.nominal, b), _gains_of(tables.gains, b),
-                _load_of(tables.load, b), _compliance_of(tables.compliance, b), options,
+                states[b], b, first_step, stop_step, final, inputs, chain_of(tables.plant, b),
+                chain_of(tables.nominal, b), gains_of(tables.gains, b),
+                load_of(tables.load, b), compliance_of(tables.compliance, b), options,
                 outputs)
 
 
@@ -440,7 +317,7 @@ def integrate_parallel(states: np.ndarray, first_step: int, stop_step: int, fina
     inputs = Inputs(reference_angle, reference_velocity, reference_acceleration, human_angle,
                     human_velocity, interaction)
     for i in numba.prange(states.shape[0]):
-        b = np.int64(i)  # a signed index (prange's is unsigned; `_sample` mixes it with 0)
+        b = np.int64(i)  # a signed index (prange's is unsigned; `sample_of` mixes it with 0)
         if diverged_step[b] < 0:
             plant, nominal, gains, load, compliance = _row_tables(table, b)
             diverged_step[b] = _integrate_one(states[b], b, first_step, stop_step, final,
@@ -486,6 +363,6 @@ def derivatives(states: np.ndarray, k: int, disturbance: np.ndarray, inputs: Inp
     """`derivative` of every trajectory at half-step `k` for a disturbance (batch, 2) computed
     outside (a Python callable of the state): slopes (batch, 10), signals (batch, S, 2)."""
     for b in range(states.shape[0]):
-        derivative(states[b], k, b, _pair(disturbance, b), inputs, _chain_of(tables.plant, b),
-                   _chain_of(tables.nominal, b), _gains_of(tables.gains, b),
-                   _compliance_of(tables.compliance, b), options, slopes[b], signals[b])
+        derivative(states[b], k, b, pair_of(disturbance, b), inputs, chain_of(tables.plant, b),
+                   chain_of(tables.nominal, b), gains_of(tables.gains, b),
+                   compliance_of(tables.compliance, b), options, slopes[b], signals[b])

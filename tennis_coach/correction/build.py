@@ -1,4 +1,4 @@
-"""`tennis-coach reference build`: an expert reference library from a folder of class subfolders.
+"""Expert reference libraries from a folder of class subfolders (`tennis-coach reference build`).
 
 Every clip (video or keypoint file; videos go through the pose cache of `train`) is cleaned,
 made right-handed (hitting side read by the shipped hand model), its stroke found
@@ -14,15 +14,17 @@ from typing import Any
 
 from tqdm import tqdm
 
+from tennis_coach.classify.helpers import helper_models
+from tennis_coach.classify.model_files import library_versions
 from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.view import stroke_view
 from tennis_coach.correction.reference import (MIN_EXPERTS, ReferenceLibrary, StrokeWindow,
                                                build_library)
+from tennis_coach.datasets import discover, load_skeletons
 from tennis_coach.errors import InputError
-from tennis_coach.files import write_atomic
 from tennis_coach.kinematics import KinematicsConfig, clean
 from tennis_coach.pose.sequence import SkeletonSequence
-from tennis_coach.segment import SegmentConfig, main_stroke
+from tennis_coach.segment import SegmentConfig, main_stroke, side_and_strokes
 
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
 
@@ -34,8 +36,6 @@ def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str 
     """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps) on the
     hitting side and around the contact `analyze` finds (`hand_model`, `contact_model`: as in
     `analyze`; None: the shipped ones, False: none)."""
-    from tennis_coach.analysis import helper_models, side_and_strokes
-
     hands, contacts = helper_models(hand_model if handedness == "auto" else False, contact_model)
     cleaned, _ = clean(skeleton, kinematics)
     side, prepared, _ = side_and_strokes(skeleton, cleaned, handedness, hands, segment)
@@ -51,9 +51,6 @@ def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", comman
                       progress: bool = True, view_experts: int = 0) -> ReferenceLibrary:
     """Build a library from class subfolders of expert clips; bad clips are skipped and listed.
     With `view_experts`, also a reference per (class, view) with that many experts of it."""
-    from tennis_coach.analysis import helper_models
-    from tennis_coach.classify.training import discover, library_versions, load_skeletons
-
     dataset = discover(data)
     kept, skeletons, skipped = load_skeletons(dataset, Path(cache_dir), progress)
     hands, contacts = helper_models()  # the shipped ones, loaded once
@@ -80,21 +77,6 @@ def _relative(path: Path, root: str | Path) -> str:
         return str(Path(path).resolve().relative_to(Path(root).resolve()))
     except ValueError:
         return str(path)
-
-
-def run_build_command(data: Path, output: Path, cache_dir: Path, command: str,
-                      progress: bool = True, view_experts: int = 0) -> ReferenceLibrary:
-    """`tennis-coach reference build`: the library JSON and its card (markdown) beside it."""
-    library = build_from_folder(data, cache_dir, command, progress, view_experts)
-    library.save(output)
-    card_path = output.with_suffix(".card.md")
-    write_atomic(card_path, card_markdown(library))
-    for path, problem in library.card["clips_skipped"].items():
-        print(f"  skipped {path}: {problem}")
-    print(f"{sum(len(r.sources) for r in library.references.values())} expert strokes in "
-          f"{len(library.references)} classes: {', '.join(library.classes)}")
-    print(f"wrote {output} and {card_path}")
-    return library
 
 
 def card_markdown(library: ReferenceLibrary) -> str:

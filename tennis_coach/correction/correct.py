@@ -19,7 +19,8 @@ from tennis_coach.classify.confidence import likely_classes
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
 from tennis_coach.correction.compare import Deviation, align_student, deviation
 from tennis_coach.correction.key_positions import KeyPosition, key_positions, key_times_s
-from tennis_coach.correction.reference import GRID_S, TIME_NORM, ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.reference import ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.time_grid import GRID_S, TIME_NORM
 from tennis_coach.correction.scoring import Assessment, assess
 from tennis_coach.correction.target import CorrectionConfig, Targets, reachable_targets
 from tennis_coach.correction.view import ViewEstimate, stroke_view

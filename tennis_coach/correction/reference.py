@@ -28,22 +28,21 @@ from scipy.ndimage import gaussian_filter1d
 from tennis_coach.correction.cells import cell_scales, duration_ratios, raw_cells
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
 from tennis_coach.correction.key_positions import expert_ranges
+from tennis_coach.correction.time_grid import (AFTER_S, BEFORE_S, CONTACT_INDEX, GRID_S, RATE_HZ,
+                                               align, interp_valid, warp)
 from tennis_coach.correction.view import UNKNOWN, VIEWS
+from tennis_coach.deprecation import moved_names
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
 from tennis_coach.segment import PHASES, Stroke
 
+# The time grid and the warping moved to `correction.time_grid` (tennis-coach 0.2).
+__getattr__ = moved_names(__name__, {name: "tennis_coach.correction.time_grid" for name in (
+    "TIME_NORM", "DTW_BAND", "align", "inverse", "fill_unknown")})
 LIBRARY_FORMAT = "tennis_coach.references/1"
-RATE_HZ = 30.0
-BEFORE_S = 1.0
-AFTER_S = 0.6
-GRID_S = np.arange(-round(BEFORE_S * RATE_HZ), round(AFTER_S * RATE_HZ) + 1) / RATE_HZ
-CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
-TIME_NORM = np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)  # -1 start, 0 contact, 1 end
 SPREAD_FLOOR_DEG = 5.0
 MIN_EXPERTS = 3  # a sample with fewer experts behind it has no reference
 MIN_VIEW_EXPERTS = 8  # a class gets a reference of one camera view from this many experts
-DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
 REFINE_PASSES = 2
 CONTACT_HALF_WIDTH = 1  # samples either side of contact that make the `contact` phase
 
@@ -67,7 +66,7 @@ class StrokeWindow:
         columns = []
         for c in range(len(angles.channels)):
             values = np.where(angles.valid[:, c], angles.angle_deg[:, c], np.nan)
-            columns.append(_interp_valid(positions, frames, values))
+            columns.append(interp_valid(positions, frames, values))
         starts = {phase.name: round((phase.start - stroke.contact) / fps, 4)
                   for phase in stroke.phases}
         return cls(np.column_stack(columns), starts, source, view)
@@ -241,51 +240,6 @@ def phase_spans(starts_s: dict[str, float]) -> dict[str, tuple[int, int]]:
     return spans
 
 
-def align(template_deg: np.ndarray, series_deg: np.ndarray, scale_deg: np.ndarray,
-          band: int = DTW_BAND) -> np.ndarray:
-    """(N,) fractional series sample matched to each template sample, contact on contact.
-
-    Dynamic time warping (dtaidistance, Sakoe-Chiba band `band`) on the channels divided by
-    `scale_deg`, separately before and after contact; the path is averaged per template sample,
-    smoothed and kept non-decreasing. Unknown samples are filled from neighbours (or the
-    template) for the matching only.
-    """
-    from dtaidistance import dtw_ndim
-
-    template = fill_unknown(template_deg, np.zeros_like(template_deg)) / scale_deg
-    series = fill_unknown(series_deg, template_deg) / scale_deg
-    mapping = np.empty(len(template))
-    for lo, hi in ((0, CONTACT_INDEX + 1), (CONTACT_INDEX, len(template))):
-        a = np.ascontiguousarray(template[lo:hi], dtype=np.double)
-        b = np.ascontiguousarray(series[lo:hi], dtype=np.double)
-        path = dtw_ndim.warping_path(a, b, window=band, use_c=True)
-        matched = np.zeros(hi - lo)
-        counts = np.zeros(hi - lo)
-        for i, j in path:
-            matched[i] += j
-            counts[i] += 1
-        half = matched / np.maximum(counts, 1)
-        half = gaussian_filter1d(half, 1.0, mode="nearest")
-        half = np.maximum.accumulate(np.clip(half, 0, hi - lo - 1))
-        half[0], half[-1] = 0.0, hi - lo - 1.0  # the window's ends and contact stay put
-        mapping[lo:hi] = lo + half
-    return np.maximum.accumulate(mapping)
-
-
-def warp(values: np.ndarray, mapping: np.ndarray) -> np.ndarray:
-    """(N, C) values read at the fractional samples of `mapping` (NaN stays NaN)."""
-    samples = np.arange(len(values))
-    return np.column_stack([_interp_valid(mapping, samples, values[:, c])
-                            for c in range(values.shape[1])])
-
-
-def inverse(mapping: np.ndarray) -> np.ndarray:
-    """The template sample matched to each series sample (mapping is non-decreasing)."""
-    n = len(mapping)
-    strictly = mapping + np.arange(n) * 1e-6
-    return np.interp(np.arange(n), strictly, np.arange(n, dtype=float))
-
-
 # ----- building --------------------------------------------------------------------------------
 def build_class_reference(label: str, windows: list[StrokeWindow]) -> ClassReference:
     """The template of one class from its experts' windows (see the module docstring), with
@@ -396,31 +350,6 @@ def _nanmedian(stack: np.ndarray) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)
         return np.nanmedian(stack, axis=0)
-
-
-def _interp_valid(positions: np.ndarray, frames: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Linear interpolation at fractional frame positions; NaN next to unknown or outside."""
-    out = np.full(len(positions), np.nan)
-    inside = (positions >= 0) & (positions <= len(values) - 1)
-    lo = np.floor(np.clip(positions, 0, len(values) - 1)).astype(int)
-    hi = np.minimum(lo + 1, len(values) - 1)
-    weight = np.clip(positions, 0, len(values) - 1) - lo
-    both = inside & np.isfinite(values[lo]) & np.isfinite(values[hi])
-    out[both] = ((1 - weight) * values[lo] + weight * values[hi])[both]
-    return out
-
-
-def fill_unknown(values: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """Unknown samples interpolated along time; a channel with no sample takes the fallback."""
-    out = values.copy()
-    samples = np.arange(len(values))
-    for c in range(values.shape[1]):
-        known = np.isfinite(out[:, c])
-        if known.any():
-            out[:, c] = np.interp(samples, samples[known], out[known, c])
-        else:
-            out[:, c] = np.nan_to_num(fallback[:, c], nan=0.0)
-    return np.nan_to_num(out, nan=0.0)
 
 
 def _rounded(values: np.ndarray) -> list[list[float | None]]:

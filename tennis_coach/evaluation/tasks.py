@@ -16,7 +16,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from tennis_coach import __version__
+from tennis_coach.version import __version__
 from tennis_coach.evaluation.roster import RosterEntry
 
 CHUNK_BYTES = 1 << 20

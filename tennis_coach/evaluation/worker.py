@@ -115,7 +115,7 @@ def _analyze(task: ClipTask) -> Any:
 @lru_cache(maxsize=4)
 def stroke_model(path: Path | None) -> Any:
     """The stroke model, loaded once per process."""
-    from tennis_coach.classify.training import load_model
+    from tennis_coach.classify.model_files import load_model
 
     return load_model(path)
 
@@ -123,7 +123,7 @@ def stroke_model(path: Path | None) -> Any:
 @lru_cache(maxsize=1)
 def helpers() -> tuple[Any, Any]:
     """The shipped hand and contact models, loaded once per process."""
-    from tennis_coach.analysis import helper_models
+    from tennis_coach.classify.helpers import helper_models
 
     return helper_models()
 

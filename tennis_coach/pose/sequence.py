@@ -14,9 +14,7 @@ it.
 
 from __future__ import annotations
 
-import contextlib
 import json
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,26 +22,25 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from tennis_coach.deprecation import moved_names
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
-from tennis_coach.pose.skeleton import (
-    BLAZEPOSE_LANDMARKS,
-    CANONICAL_JOINTS,
-    COCO17_JOINTS,
-    DERIVED_JOINTS,
-    JOINT_INDEX,
-)
+from tennis_coach.pose.file_values import (DEFAULT_KEYPOINT_FPS, check_file, file_fps,
+                                           fps_from_times, frame_number, frame_numbers_of,
+                                           image_size_of, read_csv, read_json, reading, scaled,
+                                           sanitised, sanitised_world)
+from tennis_coach.pose.skeleton import (BLAZEPOSE_LANDMARKS, CANONICAL_JOINTS, COCO17_JOINTS,
+                                        canonical_world, to_canonical)
 
+# Moved to `pose.skeleton` and `pose.file_values` (tennis-coach 0.2).
+__getattr__ = moved_names(__name__, {
+    "add_derived_joints": "tennis_coach.pose.skeleton",
+    **{name: "tennis_coach.pose.file_values" for name in (
+        "MAX_FPS", "MAX_FRAME", "MAX_IMAGE_SIDE_PX", "MAX_ABS_COORDINATE", "MAX_WORLD_M",
+        "PARSE_ERRORS", "frame_numbers_of", "file_fps", "image_size_of")}})
 FILE_FORMAT = "tennis_coach.skeleton/1"
-DEFAULT_KEYPOINT_FPS = 30.0
-MAX_FPS = 10_000.0  # frame rates read from files
 VFR_TOLERANCE = 0.1  # frame spacing varying more than this (relative) = variable frame rate
-MAX_FRAME = 1e9  # frame numbers read from files
-MAX_IMAGE_SIDE_PX = 100_000
-MAX_ABS_COORDINATE = 1e6  # positions beyond this (pixels or normalised) are treated as missing
-MAX_WORLD_M = 100.0  # 3D joint positions farther than this from the hips are treated as missing
 # What malformed content raises while a reader parses it (turned into one InputError).
-PARSE_ERRORS = (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError)
 
 
 @dataclass(frozen=True)
@@ -84,12 +81,12 @@ class SkeletonSequence:
                        else np.asarray(self.frame_index, dtype=int))
         if frame_index.shape != (len(points),):
             raise ValueError("frame_index must have one entry per frame")
-        points = _sanitised(points)  # before deriving neck and pelvis from absurd values
+        points = sanitised(points)  # before deriving neck and pelvis from absurd values
         world = None if self.world_xyz is None else np.asarray(self.world_xyz, dtype=float)
         if world is not None and world.shape != points.shape[:2] + (3,):
             raise ValueError(f"world_xyz must have shape {points.shape[:2] + (3,)}, "
                              f"got {world.shape}")
-        world = None if world is None else _sanitised_world(world)
+        world = None if world is None else sanitised_world(world)
         if names != CANONICAL_JOINTS:
             points = to_canonical(points, names)
             world = None if world is None else canonical_world(world, names)
@@ -212,8 +209,8 @@ class SkeletonSequence:
 
         x and y are normalised to the image; they are scaled to pixels when `image_size` is given.
         """
-        data = _read_json(path)
-        with _reading(path, "not a MediaPipe landmarks JSON"):
+        data = read_json(path)
+        with reading(path, "not a MediaPipe landmarks JSON"):
             frames = data["landmarks_data"]
             if not isinstance(frames, list) or not frames:
                 raise ValueError("'landmarks_data' is not a non-empty list of frames")
@@ -227,7 +224,7 @@ class SkeletonSequence:
                 if marks:
                     xyv[i, :len(marks)] = [[m["x"], m["y"], m.get("visibility", 1.0)]
                                            for m in marks]
-            return cls.from_joint_arrays(_scale(xyv[..., :2], image_size), xyv[..., 2],
+            return cls.from_joint_arrays(scaled(xyv[..., :2], image_size), xyv[..., 2],
                                          BLAZEPOSE_LANDMARKS, fps, image_size=image_size,
                                          frame_index=frame_numbers - frame_numbers.min(),
                                          source=str(path))
@@ -240,13 +237,13 @@ class SkeletonSequence:
         With several people in one image, the highest-scoring one is kept. A keypoint given as
         (0, 0, 0), COCO's "not labelled", is missing (NaN), not a point at the image's corner.
         """
-        data = _read_json(path)
+        data = read_json(path)
         if not data:
             raise InputError(path, "no detections in the keypoint file")
-        with _reading(path, "not a COCO keypoint results JSON"):
+        with reading(path, "not a COCO keypoint results JSON"):
             best: dict[int, tuple[float, list[float]]] = {}
             for det in data:
-                frame = _frame_number(det["image_id"])
+                frame = frame_number(det["image_id"])
                 score = float(det.get("score", 1.0))
                 if frame not in best or score > best[frame][0]:
                     best[frame] = (score, det["keypoints"])
@@ -264,13 +261,13 @@ class SkeletonSequence:
     def from_movenet_csv(cls, path: str | Path, fps: float = DEFAULT_KEYPOINT_FPS,
                          image_size: tuple[int, int] | None = None) -> "SkeletonSequence":
         """MoveNet CSV: one row per frame, columns `<joint>_y, <joint>_x, ...` (normalised)."""
-        table = _read_csv(path)
+        table = read_csv(path)
         names = [c[:-2] for c in table.columns if c.endswith("_x") and f"{c[:-2]}_y" in table]
         if not names:
             raise InputError(path, "no '<joint>_x' / '<joint>_y' columns: not a MoveNet CSV")
-        with _reading(path, "malformed MoveNet CSV"):
+        with reading(path, "malformed MoveNet CSV"):
             xy = np.stack([table[[f"{n}_x", f"{n}_y"]].to_numpy(float) for n in names], axis=1)
-            return cls.from_joint_arrays(_scale(xy, image_size), None, tuple(names), fps,
+            return cls.from_joint_arrays(scaled(xy, image_size), None, tuple(names), fps,
                                          image_size=image_size, source=str(path))
 
     # ----- our own files -------------------------------------------------------------------------
@@ -314,7 +311,7 @@ class SkeletonSequence:
 
     @classmethod
     def from_json_dict(cls, data: dict[str, Any], path: str | Path) -> "SkeletonSequence":
-        with _reading(path, "malformed tennis_coach skeleton file"):
+        with reading(path, "malformed tennis_coach skeleton file"):
             names = data["joint_names"]
             if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
                 raise ValueError("'joint_names' is not a list of names")
@@ -346,9 +343,9 @@ class SkeletonSequence:
     def from_csv(cls, path: str | Path, fps: float | None = None) -> "SkeletonSequence":
         """Our CSV (frame, time_s, <joint>_x/_y/_conf, optional <joint>_world_x_m/_y_m/_z_m); fps
         from the time column unless given."""
-        table = _read_csv(path)
+        table = read_csv(path)
         names = tuple(c[:-5] for c in table.columns if c.endswith("_conf"))
-        with _reading(path, "malformed tennis_coach keypoint CSV"):
+        with reading(path, "malformed tennis_coach keypoint CSV"):
             points = np.stack([table[[f"{n}_x", f"{n}_y", f"{n}_conf"]].to_numpy(float)
                                for n in names], axis=1)
             frames = frame_numbers_of(table["frame"].to_numpy(float))
@@ -358,7 +355,7 @@ class SkeletonSequence:
             times = table["time_s"].to_numpy(float)
             given = fps is not None  # a given rate replaces the file's times
             if not given:
-                fps = _fps_from_times(times, frames)
+                fps = fps_from_times(times, frames)
             regular = given or np.allclose(times, frames / fps, atol=1e-3)
             world = None
             if all(f"{n}_world_{a}_m" in table for n in names for a in "xyz"):
@@ -369,58 +366,20 @@ class SkeletonSequence:
                        timestamps_s=None if regular else times, world_xyz=world)
 
 
-def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-    """(T, K, 3) points of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS`."""
-    out = np.full((points.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
-    out[..., 2] = 0.0
-    for k, name in enumerate(names):
-        if name in JOINT_INDEX:
-            out[:, JOINT_INDEX[name]] = points[:, k]
-    derived = [name for name in DERIVED_JOINTS if name not in names]
-    return add_derived_joints(out, derived) if derived else out
-
-
-def canonical_world(world: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-    """(T, K, 3) 3D positions of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS` (neck
-    and pelvis the midpoints of shoulders and hips when absent)."""
-    out = np.full((world.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
-    for k, name in enumerate(names):
-        if name in JOINT_INDEX:
-            out[:, JOINT_INDEX[name]] = world[:, k]
-    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
-                            ("pelvis", ("left_hip", "right_hip"))):
-        if derived not in names:
-            out[:, JOINT_INDEX[derived]] = (out[:, JOINT_INDEX[a]] + out[:, JOINT_INDEX[b]]) / 2
-    return out
-
-
-def add_derived_joints(points: np.ndarray,
-                       joints: tuple[str, ...] | list[str] = DERIVED_JOINTS) -> np.ndarray:
-    """Fill `neck` and `pelvis` as the midpoints of shoulders and hips (min confidence)."""
-    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
-                            ("pelvis", ("left_hip", "right_hip"))):
-        if derived not in joints:
-            continue
-        ia, ib, k = JOINT_INDEX[a], JOINT_INDEX[b], JOINT_INDEX[derived]
-        points[:, k, :2] = (points[:, ia, :2] + points[:, ib, :2]) / 2
-        points[:, k, 2] = np.minimum(points[:, ia, 2], points[:, ib, 2])
-    return points
-
-
 def load_keypoints(path: str | Path, fps: float | None = None,
                    image_size: tuple[int, int] | None = None) -> SkeletonSequence:
     """Read any supported keypoint file, recognising the format from its content."""
     path = Path(path)
-    _check_file(path)
+    check_file(path)
     rate = fps or DEFAULT_KEYPOINT_FPS
     if path.suffix.lower() == ".csv":
-        header = _read_csv(path).columns
+        header = read_csv(path).columns
         if "time_s" in header:
             return SkeletonSequence.from_csv(path, fps)
         return SkeletonSequence.from_movenet_csv(path, rate, image_size)
     if path.suffix.lower() != ".json":
         raise InputError(path, "unknown keypoint file type (expected .json or .csv)")
-    data = _read_json(path)
+    data = read_json(path)
     if isinstance(data, dict) and data.get("format") == FILE_FORMAT:
         seq = SkeletonSequence.from_json_dict(data, path)
         if not fps:
@@ -440,120 +399,3 @@ def _nearest(times_s: np.ndarray, query_s: np.ndarray) -> np.ndarray:
     left = right - 1
     return np.where(np.abs(times_s[left] - query_s) <= np.abs(times_s[right] - query_s), left,
                     right) if len(times_s) > 1 else np.zeros(len(query_s), dtype=int)
-
-
-def frame_numbers_of(values: Any) -> np.ndarray:
-    """Frame numbers as ints; ValueError unless whole, increasing and in [0, MAX_FRAME]."""
-    frames = np.asarray(values, dtype=float)
-    if frames.ndim != 1:
-        raise ValueError("frame numbers must be a flat list")
-    if not (np.isfinite(frames).all() and (frames >= 0).all() and (frames <= MAX_FRAME).all()
-            and (frames == np.round(frames)).all()):
-        raise ValueError(f"frame numbers must be whole numbers in [0, {MAX_FRAME:.0e}]")
-    if (np.diff(frames) <= 0).any():
-        raise ValueError("frame numbers must increase")
-    return frames.astype(int)
-
-
-def file_fps(value: Any) -> float:
-    """A frame rate read from a file; ValueError unless a number in (0, MAX_FPS]."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_FPS:
-        raise ValueError(f"fps must be a number in (0, {MAX_FPS:g}], got {value!r}")
-    return float(value)
-
-
-def image_size_of(value: Any) -> tuple[int, int] | None:
-    """(width, height) from a file, or None; ValueError unless two whole positive numbers."""
-    if value is None:
-        return None
-    if not (isinstance(value, list) and len(value) == 2
-            and all(isinstance(v, int) and not isinstance(v, bool) and 0 < v <= MAX_IMAGE_SIDE_PX
-                    for v in value)):
-        raise ValueError(f"image_size must be [width, height] in pixels, got {value!r}")
-    return int(value[0]), int(value[1])
-
-
-def _fps_from_times(time_s: np.ndarray, frames: np.ndarray) -> float:
-    """Frame rate from a time column: the median frame spacing."""
-    if len(frames) < 2:
-        return DEFAULT_KEYPOINT_FPS
-    spans = np.diff(time_s) / np.diff(frames)
-    span = float(np.median(spans))
-    if not (np.isfinite(span) and span > 1.0 / MAX_FPS):
-        raise ValueError("column time_s does not increase with the frame numbers")
-    return round(1.0 / span, 3)
-
-
-@contextlib.contextmanager
-def _reading(path: str | Path, what: str) -> Iterator[None]:
-    """Turn the errors malformed content raises while parsing into one InputError."""
-    try:
-        yield
-    except PARSE_ERRORS as error:
-        raise InputError(path, f"{what} ({_describe(error)})") from None
-
-
-def _describe(error: Exception) -> str:
-    if isinstance(error, KeyError):
-        return f"missing key {error}"
-    return str(error).splitlines()[0][:200] if str(error) else type(error).__name__
-
-
-def _sanitised(points: np.ndarray) -> np.ndarray:
-    """Non-finite or absurd positions become missing (NaN, confidence 0); confidences in [0, 1]."""
-    missing = ~(np.abs(points[..., :2]) <= MAX_ABS_COORDINATE).all(axis=-1)
-    conf = points[..., 2]
-    if not missing.any() and ((conf >= 0) & (conf <= 1)).all():
-        return points
-    points = points.copy()
-    points[missing, :2] = np.nan
-    points[..., 2] = np.where(missing, 0.0, np.clip(np.nan_to_num(conf, nan=0.0), 0.0, 1.0))
-    return points
-
-
-def _sanitised_world(world: np.ndarray) -> np.ndarray:
-    """3D joints with a non-finite or absurd (beyond `MAX_WORLD_M`) coordinate become NaN."""
-    missing = ~(np.abs(world) <= MAX_WORLD_M).all(axis=-1)
-    if not missing.any():
-        return world
-    world = world.copy()
-    world[missing] = np.nan
-    return world
-
-
-def _scale(xy: np.ndarray, image_size: tuple[int, int] | None) -> np.ndarray:
-    return xy if image_size is None else xy * np.asarray(image_size, dtype=float)
-
-
-def _frame_number(image_id: Any) -> int:
-    """COCO image id: a frame number, or an image file name like `000042.jpg`."""
-    number = image_id if isinstance(image_id, int) else int(Path(str(image_id)).stem)
-    return int(frame_numbers_of([number])[0])
-
-
-def _check_file(path: Path) -> None:
-    if not path.exists():
-        raise InputError(path, "file not found")
-    if path.is_dir():
-        raise InputError(path, "is a directory, expected a file")
-
-
-def _read_json(path: str | Path) -> Any:
-    path = Path(path)
-    _check_file(path)
-    try:
-        return json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
-        raise InputError(path, f"not valid JSON ({error})") from None
-
-
-def _read_csv(path: str | Path) -> pd.DataFrame:
-    path = Path(path)
-    _check_file(path)
-    try:
-        table = pd.read_csv(path)
-    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
-        raise InputError(path, f"not a readable CSV ({error})") from None
-    if table.empty:
-        raise InputError(path, "CSV has no rows")
-    return table

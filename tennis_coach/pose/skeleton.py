@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from enum import Enum
 
+import numpy as np
+
 COCO17_JOINTS: tuple[str, ...] = (
     "nose", "left_eye", "right_eye", "left_ear", "right_ear",
     "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
@@ -87,3 +89,41 @@ def node_classes(edges: tuple[tuple[str, str], ...] = BODY_GRAPH_EDGES) -> dict[
         else NodeClass.ORDINARY if degree == 2 else NodeClass.CONNECTION
         for joint, degree in node_degrees(edges).items()
     }
+
+
+def to_canonical(points: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(T, K, 3) points of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS`."""
+    out = np.full((points.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
+    out[..., 2] = 0.0
+    for k, name in enumerate(names):
+        if name in JOINT_INDEX:
+            out[:, JOINT_INDEX[name]] = points[:, k]
+    derived = [name for name in DERIVED_JOINTS if name not in names]
+    return add_derived_joints(out, derived) if derived else out
+
+
+def canonical_world(world: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(T, K, 3) 3D positions of the joints `names` -> (T, J, 3) on `CANONICAL_JOINTS` (neck
+    and pelvis the midpoints of shoulders and hips when absent)."""
+    out = np.full((world.shape[0], len(CANONICAL_JOINTS), 3), np.nan)
+    for k, name in enumerate(names):
+        if name in JOINT_INDEX:
+            out[:, JOINT_INDEX[name]] = world[:, k]
+    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
+                            ("pelvis", ("left_hip", "right_hip"))):
+        if derived not in names:
+            out[:, JOINT_INDEX[derived]] = (out[:, JOINT_INDEX[a]] + out[:, JOINT_INDEX[b]]) / 2
+    return out
+
+
+def add_derived_joints(points: np.ndarray,
+                       joints: tuple[str, ...] | list[str] = DERIVED_JOINTS) -> np.ndarray:
+    """Fill `neck` and `pelvis` as the midpoints of shoulders and hips (min confidence)."""
+    for derived, (a, b) in (("neck", ("left_shoulder", "right_shoulder")),
+                            ("pelvis", ("left_hip", "right_hip"))):
+        if derived not in joints:
+            continue
+        ia, ib, k = JOINT_INDEX[a], JOINT_INDEX[b], JOINT_INDEX[derived]
+        points[:, k, :2] = (points[:, ia, :2] + points[:, ib, :2]) / 2
+        points[:, k, 2] = np.minimum(points[:, ia, 2], points[:, ib, 2])
+    return points

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from tennis_coach.correction.chains import CHANNELS, body_side
-from tennis_coach.correction.reference import CONTACT_INDEX, GRID_S, RATE_HZ
+from tennis_coach.correction.time_grid import CONTACT_INDEX, GRID_S, RATE_HZ
 from tennis_coach.correction.scoring import PHASE_WORDS
 from tennis_coach.errors import InputError
 from tennis_coach.files import atomic_path

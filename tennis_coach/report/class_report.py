@@ -14,7 +14,7 @@ from typing import Any
 
 import pandas as pd
 
-from tennis_coach import __version__
+from tennis_coach.version import __version__
 from tennis_coach.report.html_report import STYLE
 
 EXTRA_STYLE = """

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from tennis_coach.correction.chains import CHANNELS
-from tennis_coach.correction.reference import GRID_S
+from tennis_coach.correction.time_grid import GRID_S
 from tennis_coach.errors import InputError
 from tennis_coach.report.annotated_video import (GHOST_LIMBS, draw_ghost, draw_skeleton,
                                                  ghost_pose)

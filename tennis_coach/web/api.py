@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
 from tennis_coach.web import catalog, storage
-from tennis_coach.web.app import Context
+from tennis_coach.web.context import Context
 from tennis_coach.web.db import Clip
 
 router = APIRouter(prefix="/api")

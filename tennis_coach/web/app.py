@@ -1,56 +1,28 @@
-"""The FastAPI application: shared state, the token check, error pages, and the routers
+"""The FastAPI application: the token check, error pages, and the routers
 (`pages`: HTML pages and downloads; `api`: uploads and progress)."""
 
 from __future__ import annotations
 
 import secrets
-import threading
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import HTMLResponse, PlainTextResponse, Response
-from fastapi.templating import Jinja2Templates
+from fastapi.responses import PlainTextResponse, Response
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import sessionmaker
 from starlette.staticfiles import StaticFiles
 
-from tennis_coach.evaluation.tasks import BatchOptions
+from tennis_coach.web import api, pages
 from tennis_coach.web.catalog import Invalid, NotFound
-from tennis_coach.web.jobs import JobRunner
-from tennis_coach.web.storage import DEFAULT_MAX_UPLOAD_MB, DataFolder, UploadRejected
-from tennis_coach.web.views import Records
+from tennis_coach.web.context import HERE, Context, page
+from tennis_coach.web.storage import UploadRejected
 
-HERE = Path(__file__).resolve().parent
 TOKEN_COOKIE = "tennis_coach_token"
-TEMPLATES = Jinja2Templates(directory=str(HERE / "templates"))  # autoescapes .html
-
-
-@dataclass
-class Context:
-    """What every request needs: the data folder, database, job runner and limits."""
-
-    data: DataFolder
-    sessions: sessionmaker
-    runner: JobRunner
-    options: BatchOptions
-    fingerprint: dict[str, Any]
-    max_upload_bytes: int = DEFAULT_MAX_UPLOAD_MB << 20
-    token: str | None = None
-    upload_lock: threading.Lock = field(default_factory=threading.Lock)
-    records: Records = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.records = Records(self.runner.store)
 
 
 def create_app(context: Context) -> FastAPI:
     """The site on `context` (the job runner is started and stopped by the caller)."""
-    from tennis_coach.web import api, pages
-
     app = FastAPI(title="tennis_coach", docs_url=None, redoc_url=None, openapi_url=None)
     app.state.context = context
     app.mount("/static", StaticFiles(directory=str(HERE / "static")), name="static")
@@ -94,11 +66,6 @@ def _same_origin(request: Request) -> bool:
     """No Origin header (not a browser, or same-origin navigation) or the site's own host."""
     origin = request.headers.get("origin")
     return origin is None or urlsplit(origin).netloc == request.headers.get("host")
-
-
-def page(request: Request, name: str, status: int = 200, **values: Any) -> HTMLResponse:
-    """A template rendered with `values` (escaped)."""
-    return TEMPLATES.TemplateResponse(request, name, values, status_code=status)
 
 
 def _not_found(request: Request, error: Exception) -> Response:

@@ -10,7 +10,7 @@ from fastapi.responses import FileResponse, RedirectResponse, Response
 
 from tennis_coach.web import catalog, clip_page, views
 from tennis_coach.web.api import shown_error
-from tennis_coach.web.app import Context, page
+from tennis_coach.web.context import Context, page
 from tennis_coach.web.svg import line_chart
 
 router = APIRouter()

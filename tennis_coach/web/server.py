@@ -121,7 +121,7 @@ def _address(sock: socket.socket, options: ServeOptions) -> str:
 def build_context(data, options: ServeOptions):
     """The app's context: database, job runner (not started), limits."""
     from tennis_coach.evaluation.tasks import BatchOptions
-    from tennis_coach.web.app import Context
+    from tennis_coach.web.context import Context
     from tennis_coach.web.db import open_database
     from tennis_coach.web.jobs import JobRunner
 
