@@ -24,6 +24,21 @@ STANDING_BODY = {
 }
 
 
+# Files whose tests take 30 s or more (`--durations`): collected first, so that on every core the
+# long ones start early and the short ones fill in at the end, instead of one long test running
+# alone after the rest.
+LONG_FIRST = ("test_wheel.py", "test_evaluate_resume.py", "test_notebook.py",
+              "test_evaluate_video.py", "test_web_server.py", "test_classify_shared_data.py",
+              "test_evaluate_scheduler.py", "test_slow_motion.py", "test_evaluate.py",
+              "test_pipeline_synthetic.py", "test_contact.py", "test_web_browser.py")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests of `LONG_FIRST` files first, in that order; the others as collected."""
+    rank = {name: k for k, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
