@@ -30,10 +30,8 @@ def run_hands(args: argparse.Namespace) -> None:
     """`tennis-coach handedness train LABELS -o MODEL`: the hand model."""
     from tennis_coach.classify.handedness import train_hand_model
 
-    command = (f"tennis-coach handedness train {args.labels} -o {args.output}"
-               + (f" --root {args.root}" if args.root else ""))
-    card = train_hand_model(args.labels, args.output, args.root, args.cache_dir, command,
-                            progress=not args.quiet)
+    card = train_hand_model(args.labels, args.output, args.root, args.cache_dir,
+                            _labels_command("handedness", args), progress=not args.quiet)
     print(f"{card['files']} files ({card['hands']['right']} right, {card['hands']['left']} "
           f"left); leave-one-group-out correct {card['leave_one_group_out']['correct']:.3f}")
     print(f"wrote {args.output} and its card")
@@ -43,11 +41,15 @@ def run_contacts(args: argparse.Namespace) -> None:
     """`tennis-coach contact train LABELS -o MODEL`: the contact model."""
     from tennis_coach.classify.contact import TOLERANCE_FRAMES, train_contact_model
 
-    command = (f"tennis-coach contact train {args.labels} -o {args.output}"
-               + (f" --root {args.root}" if args.root else ""))
-    card = train_contact_model(args.labels, args.output, args.root, args.cache_dir, command,
-                               progress=not args.quiet)
+    card = train_contact_model(args.labels, args.output, args.root, args.cache_dir,
+                               _labels_command("contact", args), progress=not args.quiet)
     figure = card["leave_one_group_out"][f"within_{TOLERANCE_FRAMES}_frames"]
     print(f"{card['files']} files; leave-one-group-out: contact within {TOLERANCE_FRAMES} "
           f"frames of the label in {figure:.1%}")
     print(f"wrote {args.output} and its card")
+
+
+def _labels_command(name: str, args: argparse.Namespace) -> str:
+    """The command line a labels-trained model's card records."""
+    return (f"tennis-coach {name} train {args.labels} -o {args.output}"
+            + (f" --root {args.root}" if args.root else ""))
