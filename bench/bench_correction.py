@@ -36,8 +36,9 @@ from _shared import SHARED_DATA as DATA, RESULTS, TUNING_MAX_NUMBER  # noqa: E40
 
 from tennis_coach.classify.training import (block_groups, clip_number, discover,  # noqa: E402
                                             load_skeletons)
-from tennis_coach.correction.build import expert_window  # noqa: E402
-from tennis_coach.correction.chains import CHANNELS, StrokeAngles  # noqa: E402
+from tennis_coach.correction.build import expert_windows  # noqa: E402
+from tennis_coach.correction.chains import (CHANNELS, StrokeAngles,  # noqa: E402
+                                            angle_between_deg)
 from tennis_coach.correction.compare import align_student  # noqa: E402
 from tennis_coach.correction.correct import correct_stroke  # noqa: E402
 from tennis_coach.correction.view import stroke_view  # noqa: E402
@@ -53,10 +54,16 @@ HELPERS = helper_models()  # the shipped hand and contact models, loaded once
 FAULT_SIZES_DEG = (10, 20, 30, 40, 50)
 FAULT_MIN_COST = 10.0  # points a detected fault costs
 WHOLE_FAULT_DEG = 20.0
-FAULT_JOINTS = {"knee": ("knee", ("ankle", "heel", "foot_index"), "right_knee", -1.0),
-                "hip": ("hip", ("knee", "ankle", "heel", "foot_index"), "right_hip", 1.0),
-                "elbow": ("elbow", ("wrist", "index"), "elbow", 1.0),
-                "shoulder": ("shoulder", ("elbow", "wrist", "index"), "shoulder", 1.0)}
+# joint -> (centre, distal joints turned about it, channel, channel sign of the unsigned angle,
+# the reference direction's (from, to) joints: the unsigned 3D angle is the one between that
+# direction and centre -> first distal joint, as `chains.world_angles_deg` measures it)
+FAULT_JOINTS = {"knee": ("knee", ("ankle", "heel", "foot_index"), "right_knee", -1.0,
+                         ("hip", "knee")),
+                "hip": ("hip", ("knee", "ankle", "heel", "foot_index"), "right_hip", 1.0,
+                        ("neck", "pelvis")),
+                "elbow": ("elbow", ("wrist", "index"), "elbow", 1.0, ("shoulder", "elbow")),
+                "shoulder": ("shoulder", ("elbow", "wrist", "index"), "shoulder", 1.0,
+                             ("neck", "pelvis"))}
 FAULT_PHASES = ("backswing", "forward_swing", "follow_through")
 RAMP_FRAMES = 2
 
@@ -86,22 +93,26 @@ def prepare(skeleton: SkeletonSequence):
     return prepared, side, contacts.refine(prepared, [stroke])[0], found
 
 
-def reference_window(skeleton: SkeletonSequence, source: str):
-    """The expert window `tennis-coach reference build` takes from a clip."""
-    return expert_window(skeleton, source, hand_model=HELPERS[0], contact_model=HELPERS[1])
+def reference_window(skeleton: SkeletonSequence, source: str) -> dict:
+    """The expert windows (2D, and 3D with world landmarks) `tennis-coach reference build`
+    takes from a clip."""
+    return expert_windows(skeleton, source, hand_model=HELPERS[0], contact_model=HELPERS[1])
 
 
-def held_out_libraries(labels, groups, windows, min_view_experts: int = 0
-                       ) -> dict[int, object]:
+def held_out_libraries(labels, groups, windows, min_view_experts: int = 0,
+                       blocks: set[int] | None = None) -> dict[int, object]:
     """Per tuning block, the library of the other tuning blocks; for the hold-out (-1), the
-    library of every tuning clip. Hold-out clips never enter a library."""
+    library of every tuning clip. Hold-out clips never enter a library. `windows`: per clip,
+    angle source -> window (`reference_window`)."""
     libraries = {}
-    for block in sorted(set(groups)):
-        train: dict[str, list] = {}
-        for label, group, window in zip(labels, groups, windows):
+    for block in sorted(set(groups) if blocks is None else blocks):
+        train: dict[str, dict[str, list]] = {"image": {}, "world": {}}
+        for label, group, by_source in zip(labels, groups, windows):
             if group != block and group >= 0:
-                train.setdefault(label, []).append(window)
-        libraries[block] = build_library(train, min_view_experts=min_view_experts)
+                for name, window in by_source.items():
+                    train[name].setdefault(label, []).append(window)
+        libraries[block] = build_library(train["image"], min_view_experts=min_view_experts,
+                                         world_windows=train["world"])
     return libraries
 
 
@@ -118,14 +129,19 @@ def score_as_clean(faulted: SkeletonSequence, label: str, library, side: str, st
     return correct_stroke(prepared, stroke, label, side, library)
 
 
-def expert_rows(min_view_experts: int = 0) -> list[dict]:
-    """Every strokes7 stroke scored as its true class against a library without it: the tuning
-    clips by block folds, the hold-out against the tuning clips."""
+def expert_rows(which: str = "both", min_view_experts: int = 0) -> list[dict]:
+    """Every strokes7 stroke of `which` set ("tuning", "hold-out" or "both") scored as its true
+    class against a library without it: the tuning clips by block folds, the hold-out against
+    the tuning clips."""
     labels, groups, skeletons, paths = strokes7()
-    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
-    libraries = held_out_libraries(labels, groups, windows, min_view_experts)
+    windows = [reference_window(s, p) if g >= 0 else {}
+               for s, p, g in zip(skeletons, paths, groups)]  # hold-out clips build nothing
+    blocks = {g for g in groups if which == "both" or (g < 0) == (which == "hold-out")}
+    libraries = held_out_libraries(labels, groups, windows, min_view_experts, blocks)
     rows = []
     for label, group, skeleton, path in zip(labels, groups, skeletons, paths):
+        if which != "both" and (group < 0) != (which == "hold-out"):
+            continue
         correction, found = score(skeleton, label, libraries[group])
         a = correction.assessment
         rows.append({"clip": Path(path).name, "label": label,
@@ -133,6 +149,9 @@ def expert_rows(min_view_experts: int = 0) -> list[dict]:
                      "score": a.score if a else None, "reason": correction.reason,
                      "view": correction.view.view if correction.view else "unknown",
                      "reference_view": correction.reference_view,
+                     "angles": correction.window.angle_source if correction.window else None,
+                     "advice": [[a.channel, a.phase, a.deviation, a.z] for a in a.advice]
+                     if a else [],
                      "cells": [[c.channel, c.phase, c.z] for c in a.cells] if a else [],
                      "first_advice_z": a.advice[0].z if a and a.advice else 0.0,
                      "first_advice": a.advice[0].message if a and a.advice else ""})
@@ -163,19 +182,19 @@ def consistency(rows: list[dict]) -> dict:
             "spearman_score_first_advice_z": round(float(rho), 3), "strokes": len(scored)}
 
 
-def run_experts() -> dict:
-    rows = expert_rows()
+def run_experts(which: str = "both") -> dict:
+    rows = expert_rows(which)
     out: dict = {"rows": rows}
-    for name in ("tuning", "hold-out"):
+    sets = [name for name in ("tuning", "hold-out") if which in (name, "both")]
+    for name in sets:
         part = [r for r in rows if r["set"] == name]
         out[name] = {"per_class": score_table(part), "consistency": consistency(part)}
-    print("  class      tuning folds n=1..20         hold-out n=21..35 (reference: n=1..20)")
-    for label in out["tuning"]["per_class"]:
-        t, h = out["tuning"]["per_class"][label], out["hold-out"]["per_class"][label]
-        print(f"  {label:>9}: median {t['median']:5.1f} p10 {t['p10']:5.1f} ({t['n']}, "
-              f"{t['not_scored']} not scored)   median {h['median']:5.1f} p10 {h['p10']:5.1f} "
-              f"({h['n']}, {h['not_scored']} not scored)")
-    for name in ("tuning", "hold-out"):
+    print("  class    " + "".join(f"{name:>38}" for name in sets))
+    for label in out[sets[0]]["per_class"]:
+        print(f"  {label:>9}: " + "   ".join(
+            f"median {t['median']:5.1f} p10 {t['p10']:5.1f} ({t['n']}, {t['not_scored']} not "
+            f"scored)" for t in (out[name]["per_class"][label] for name in sets)))
+    for name in sets:
         c = out[name]["consistency"]
         print(f"  {name}: {c['of_those_below_75']} of {c['first_advice_beyond_4']} strokes whose "
               f"first advice lies beyond 4 spreads score below 75; Spearman(score, |z| of the "
@@ -185,43 +204,47 @@ def run_experts() -> dict:
 
 def inject(skeleton: SkeletonSequence, side: str, joint: str, frames: tuple[int, int],
            size_deg: float, direction: float) -> SkeletonSequence | None:
-    """Rotate the distal keypoints of `side`'s joint during frames [a, b) so its unsigned 2D
-    angle changes by `direction * size_deg` (smooth onset and offset); None if that would fold
-    the angle through 0 or 180 deg."""
-    from tennis_coach.kinematics import joint_angles
-
-    centre, distal, _, _ = FAULT_JOINTS[joint]
+    """Turn the distal 3D world joints of `side`'s joint about it during frames [a, b) (smooth
+    onset and offset), in the plane of its two segments, so that its unsigned 3D angle changes
+    by `direction * size_deg`; None if that would fold the angle through 0 or 180 deg. The 2D
+    keypoints are left as they are: the scores read the 3D angles."""
+    centre, distal, _, _, (ref_a, ref_b) = FAULT_JOINTS[joint]
     names = skeleton.joint_names
-    points = skeleton.points.copy()
+    world = skeleton.world_xyz.copy()
     a, b = frames
     frame = np.arange(skeleton.n_frames)
     inside = np.minimum(frame - a + 1, b - frame) / (RAMP_FRAMES + 1)  # 1 = a full ramp in
     weight = 0.5 - 0.5 * np.cos(np.pi * np.clip(inside, 0, 1))  # raised-cosine onset, offset
-    column = f"{side}_{joint}_deg"
-    before = joint_angles(skeleton)[column].to_numpy()
+    side_of = {name: f"{side}_{name}" if name not in ("neck", "pelvis") else name
+               for name in (centre, *distal, ref_a, ref_b)}
+    at = {name: names.index(full) for name, full in side_of.items()}
+    reference = world[:, at[ref_b]] - world[:, at[ref_a]]
+    before = angle_between_deg(reference, world[:, at[distal[0]]] - world[:, at[centre]])
+    turn_in_plane(world, at[centre], [at[d] for d in distal], reference,
+                  np.radians(direction * size_deg * weight))
+    after = angle_between_deg(reference, world[:, at[distal[0]]] - world[:, at[centre]])
+    plateau = (weight == 1.0) & (frame >= a) & (frame < b)
+    change = (after - before)[plateau] * direction
+    if not np.isfinite(change).any() or np.nanmedian(change) < 0.8 * size_deg:
+        return None
+    return skeleton.replace(world_xyz=world)
 
-    def rotated(sign: float) -> np.ndarray:
-        out = points.copy()
-        c = out[:, names.index(f"{side}_{centre}"), :2]
-        angle = np.radians(sign * size_deg * weight)
-        cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
-        for name in distal:
-            j = names.index(f"{side}_{name}")
-            v = out[:, j, :2] - c
-            out[:, j, :2] = c + np.column_stack([cos[:, 0] * v[:, 0] - sin[:, 0] * v[:, 1],
-                                                 sin[:, 0] * v[:, 0] + cos[:, 0] * v[:, 1]])
-        return out
 
-    for sign in (1.0, -1.0):
-        moved = rotated(sign)
-        after = joint_angles(skeleton.replace(points=moved))[column].to_numpy()
-        change = after[a:b] - before[a:b]
-        if not np.isfinite(change).any():
-            return None
-        if np.nanmedian(change) * direction > 0:
-            full = np.abs(np.nanmedian(change[weight[a:b] == 1.0])) if (weight[a:b] == 1).any() else 0
-            return skeleton.replace(points=moved) if full >= 0.8 * size_deg else None
-    return None
+def turn_in_plane(world: np.ndarray, centre: int, moved: list[int], reference: np.ndarray,
+                  angle_rad: np.ndarray) -> None:
+    """Rotate the joints `moved` of (T, J, 3) `world` about joint `centre`, in place, by
+    `angle_rad` (T,) about the normal of (reference, centre -> first moved joint): a positive
+    angle opens the angle between the two."""
+    c = world[:, centre]
+    normal = np.cross(reference, world[:, moved[0]] - c)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.where(length > 1e-9, normal / np.maximum(length, 1e-12), 0.0)
+    angle = np.where(length[:, 0] > 1e-9, np.nan_to_num(angle_rad), 0.0)[:, None]
+    cos, sin = np.cos(angle), np.sin(angle)
+    for j in moved:
+        v = world[:, j] - c
+        world[:, j] = c + (v * cos + np.cross(normal, v) * sin
+                           + normal * (normal * v).sum(axis=1, keepdims=True) * (1 - cos))
 
 
 def _plain(value):
@@ -262,7 +285,7 @@ def _stroke_faults(k: int) -> list[dict]:
         return []
     prepared, side, stroke, _ = prepare(skeleton)
     cases = []
-    for joint, (_, _, channel, flex_sign) in FAULT_JOINTS.items():
+    for joint, (_, _, channel, flex_sign, _) in FAULT_JOINTS.items():
         if channel in clean_run.deviation.unreliable:
             continue
         for phase in FAULT_PHASES:
@@ -334,31 +357,26 @@ def whole_stroke_knees(labels, groups, skeletons, libraries, which: str) -> dict
 
 
 def straighter_knees(skeleton: SkeletonSequence, size_deg: float) -> SkeletonSequence:
-    """Both shanks turned about the knee towards the thigh's line by `size_deg` in every frame
-    (at most to straight): a student who does not bend."""
-    points = skeleton.points.copy()
+    """Both shanks turned in 3D about the knee towards the thigh's line by `size_deg` in every
+    frame (at most to straight): a student who does not bend."""
+    world = skeleton.world_xyz.copy()
     names = skeleton.joint_names
     for side in ("left", "right"):
-        hip, knee = (points[:, names.index(f"{side}_{j}"), :2] for j in ("hip", "knee"))
-        ankle = points[:, names.index(f"{side}_ankle"), :2]
-        thigh, shank = knee - hip, ankle - knee
-        cross = thigh[:, 0] * shank[:, 1] - thigh[:, 1] * shank[:, 0]
-        flexion = np.arctan2(np.abs(cross), (thigh * shank).sum(axis=1))
-        turn = -np.sign(cross) * np.minimum(np.radians(size_deg), flexion)
-        turn = np.nan_to_num(turn)
-        cos, sin = np.cos(turn), np.sin(turn)
-        for name in ("ankle", "heel", "foot_index"):
-            j = names.index(f"{side}_{name}")
-            v = points[:, j, :2] - knee
-            points[:, j, :2] = knee + np.column_stack([cos * v[:, 0] - sin * v[:, 1],
-                                                       sin * v[:, 0] + cos * v[:, 1]])
-    return skeleton.replace(points=points)
+        hip, knee, ankle = (names.index(f"{side}_{j}") for j in ("hip", "knee", "ankle"))
+        thigh = world[:, knee] - world[:, hip]
+        flexion = angle_between_deg(thigh, world[:, ankle] - world[:, knee])
+        turn_in_plane(world, knee, [ankle] + [names.index(f"{side}_{j}")
+                                             for j in ("heel", "foot_index")], thigh,
+                      -np.radians(np.minimum(size_deg, np.nan_to_num(flexion))))
+    return skeleton.replace(world_xyz=world)
 
 
 def run_faults(which: str = "hold-out", workers: int = 2) -> dict:
     labels, groups, skeletons, _ = strokes7()
-    libraries = held_out_libraries(labels, groups,
-                                   [reference_window(s, "") for s in skeletons])
+    blocks = {g for g in groups if (g < 0) == (which == "hold-out")}
+    libraries = held_out_libraries(labels, groups, [reference_window(s, "") if g >= 0 else {}
+                                                    for s, g in zip(skeletons, groups)],
+                                   blocks=blocks)
     cases = fault_cases(labels, groups, skeletons, libraries, which, workers)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"correction_fault_cases_{which}.json").write_text(json.dumps(cases, default=_plain))
@@ -375,71 +393,30 @@ def run_faults(which: str = "hold-out", workers: int = 2) -> dict:
                                                      which)}
 
 
-def world_angles(prepared: SkeletonSequence, side: str):
-    """`StrokeAngles` of the same channels from the 3D world landmarks, in the body's own
-    planes: joint angles between 3D segments, trunk lean in the hips' frontal plane (towards the
-    hitting side), shoulder tilt against the horizontal (hitting shoulder higher)."""
-    from tennis_coach.correction.chains import StrokeAngles
-    from tennis_coach.features import _smoothed_world
-    from tennis_coach.kinematics import KinematicsConfig
-    from tennis_coach.pose.skeleton import JOINT_INDEX
-
-    world = _smoothed_world(prepared.world_xyz, prepared.fps, KinematicsConfig())
-    known = np.isfinite(prepared.world_xyz).all(axis=(1, 2))
-
-    def at(name):
-        return world[:, JOINT_INDEX[name]]
-
-    def between(u, v):
-        cos = (u * v).sum(-1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
-        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
-
-    up = np.array([0.0, -1.0, 0.0])
-    down = at("pelvis") - at("neck")
-    across = at("right_hip") - at("left_hip")
-    across = across - np.outer(across @ up, up)
-    across /= np.linalg.norm(across, axis=1, keepdims=True)
-    trunk = at("neck") - at("pelvis")
-    shoulders = at("right_shoulder") - at("left_shoulder")
-    level = np.linalg.norm(shoulders - np.outer(shoulders @ up, up), axis=1)
-    channels = {
-        "right_hip": between(at("right_knee") - at("right_hip"), down),
-        "right_knee": -(180 - between(at("right_ankle") - at("right_knee"),
-                                      at("right_hip") - at("right_knee"))),
-        "left_hip": between(at("left_knee") - at("left_hip"), down),
-        "left_knee": -(180 - between(at("left_ankle") - at("left_knee"),
-                                     at("left_hip") - at("left_knee"))),
-        "shoulder": between(at("right_elbow") - at("right_shoulder"), down),
-        "elbow": 180 - between(at("right_wrist") - at("right_elbow"),
-                               at("right_shoulder") - at("right_elbow")),
-        "trunk_lean": np.degrees(np.arctan2((trunk * across).sum(1), trunk @ up)),
-        "shoulder_tilt": np.degrees(np.arctan2(shoulders @ up, level)),
-    }
-    angle = np.column_stack([channels[c] for c in CHANNELS])
-    return StrokeAngles(prepared.time_s, angle, np.isfinite(angle) & known[:, None], side,
-                        source="world")
-
-
 def spread_rows(labels, groups, skeletons, source: str) -> list[dict]:
     """Per held-out stroke of the tuning folds: its median |deviation| (deg) per channel from
     the pooled reference and, where the fold's library has one, from the same-view reference;
-    `source` "2d" (image angles) or "3d" (`world_angles`, pooled only)."""
+    `source` "2d" (image angles) or "3d" (world-landmark angles, pooled only)."""
     windows = []
     for skeleton in skeletons:
         prepared, side, stroke, _ = prepare(skeleton)
-        angles = (world_angles(prepared, side) if source == "3d"
-                  else StrokeAngles.from_skeleton(prepared, side))
+        angles = StrokeAngles.from_skeleton(prepared, side,
+                                            source="world" if source == "3d" else "image")
         view = stroke_view(prepared, stroke.contact).view
-        windows.append(StrokeWindow.around(angles, stroke, prepared.fps, "", view))
+        windows.append({angles.source: StrokeWindow.around(angles, stroke, prepared.fps, "",
+                                                           view)})
     libraries = held_out_libraries(labels, groups, windows,
-                                   MIN_VIEW_EXPERTS if source == "2d" else 0)
+                                   MIN_VIEW_EXPERTS if source == "2d" else 0,
+                                   {g for g in groups if g >= 0})
     rows = []
-    for label, group, window in zip(labels, groups, windows):
+    for label, group, by_source in zip(labels, groups, windows):
         if group < 0:
             continue
         library = libraries[group]
+        window = next(iter(by_source.values()))
         row = {"label": label, "view": window.view}
-        for name, reference in (("pooled", library.get(label)),
+        pooled = library.world.get(label) if source == "3d" else library.get(label)
+        for name, reference in (("pooled", pooled),
                                 ("same_view", library.views.get(label, {}).get(window.view))):
             if reference is not None:
                 deviation = np.abs(window.angle_deg - align_student(window, reference).reference_deg)
@@ -550,18 +527,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["experts", "spreads", "faults", "amateurs",
                                          "invariance", "speed"])
-    parser.add_argument("--set", default="hold-out", choices=["hold-out", "tuning"],
-                        help="faults: the strokes7 hold-out n=21..35 (default) or the tuning folds")
+    parser.add_argument("--set", default=None, choices=["hold-out", "tuning"],
+                        help="faults: the strokes7 hold-out n=21..35 (default) or the tuning "
+                             "folds; experts: only that set (default both)")
     parser.add_argument("--workers", type=int, default=2,
                         help="faults: processes sharing the strokes (default 2)")
     args = parser.parse_args()
     if not DATA.exists():
         sys.exit(f"needs the real data in {DATA}")
-    runs = {"experts": run_experts, "spreads": run_spreads, "faults": lambda: run_faults(args.set, args.workers),
+    runs = {"experts": lambda: run_experts(args.set or "both"), "spreads": run_spreads,
+            "faults": lambda: run_faults(args.set or "hold-out", args.workers),
             "amateurs": run_amateurs, "invariance": run_invariance, "speed": run_speed}
     result = runs[args.what]()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"correction_{args.what}.json").write_text(json.dumps(result, indent=2))
+    suffix = f"_{args.set}" if args.set and args.what == "experts" else ""
+    (RESULTS / f"correction_{args.what}{suffix}.json").write_text(json.dumps(result, indent=2))
 
 
 THETIS_CLASSES = {"backhand": "backhand", "foreopen": "forehand", "serkick": "serve"}

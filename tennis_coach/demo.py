@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from tennis_coach.analysis import AnalysisResult, analyze, helper_models
-from tennis_coach.correction.build import expert_window
+from tennis_coach.correction.build import expert_windows
 from tennis_coach.correction.reference import ReferenceLibrary, build_library
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip
 
@@ -29,8 +29,8 @@ STIFF_KNEES = StrokeParams(swing_scale=1.0, knee_scale=0.0, seed=11)
 def demo_library() -> ReferenceLibrary:
     """The rendered experts' forehand reference (their exact joints, as a club's expert file)."""
     _, contacts = helper_models(False)  # the shipped contact model, loaded once
-    windows = [expert_window(render_stroke(params).truth, f"rendered expert {k + 1}", "right",
-                             contact_model=contacts)
+    windows = [expert_windows(render_stroke(params).truth, f"rendered expert {k + 1}", "right",
+                              contact_model=contacts)["image"]
                for k, params in enumerate(EXPERT_VARIANTS)]
     return build_library({"forehand": windows}, {"name": "rendered experts (demo)"})
 

@@ -209,7 +209,7 @@ def world_channels(sequence: SkeletonSequence, config: FeatureConfig = FeatureCo
     if sequence.world_xyz is None:
         raise InputError(sequence.source or None, "these features need the pose model's 3D "
                          "world landmarks, and this skeleton has none")
-    world = _smoothed_world(sequence.world_xyz, sequence.fps, config.kinematics)
+    world = smoothed_world(sequence.world_xyz, sequence.fps, config.kinematics)
     body = hip_frame(world)
     joint = {name: body[:, JOINT_INDEX[name]] for name in JOINT_INDEX}
     positions = [joint[j][:, axis] for j in WORLD_JOINTS for axis in range(3)]
@@ -249,7 +249,7 @@ def hip_frame(world_xyz: np.ndarray) -> np.ndarray:
     return body / (scale if np.isfinite(scale) and scale > 0 else 1.0)
 
 
-def _smoothed_world(world_xyz: np.ndarray, fps: float, config: KinematicsConfig) -> np.ndarray:
+def smoothed_world(world_xyz: np.ndarray, fps: float, config: KinematicsConfig) -> np.ndarray:
     """Gaps filled over time, then the Butterworth low-pass of `kinematics.clean`."""
     flat = pd.DataFrame(world_xyz.reshape(len(world_xyz), -1))
     flat = flat.interpolate(limit_direction="both").to_numpy()

@@ -169,9 +169,9 @@ def synthetic_library(n: int = 5) -> ReferenceLibrary:
 
 
 def _window(skeleton: SkeletonSequence) -> StrokeWindow:
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    return expert_window(skeleton, "", "right")
+    return expert_windows(skeleton, "", "right")["image"]
 
 
 def test_a_stroke_scores_lower_with_straight_knees():

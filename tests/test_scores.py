@@ -112,11 +112,11 @@ def test_view_is_unknown_without_3d_points():
 
 
 def _windows(knee_scale: float, swing_scale: float, n: int = 4) -> list:
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    return [expert_window(render_stroke(StrokeParams(
+    return [expert_windows(render_stroke(StrokeParams(
         knee_scale=knee_scale + 0.04 * k, swing_scale=swing_scale + 0.04 * k)).truth, "",
-        "right") for k in range(n)]
+        "right")["image"] for k in range(n)]
 
 
 @pytest.fixture(scope="module")
@@ -162,10 +162,10 @@ def test_one_uncertainty_rule_for_every_output():
 
 
 def test_view_references_are_built_used_and_saved(tmp_path):
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    windows = [expert_window(render_stroke(StrokeParams(knee_scale=0.8 + 0.03 * k)).truth, "",
-                             "right") for k in range(10)]
+    windows = [expert_windows(render_stroke(StrokeParams(knee_scale=0.8 + 0.03 * k)).truth, "",
+                              "right")["image"] for k in range(10)]
     behind = [replace(w, view="behind") for w in windows[:8]] + windows[8:]
     library = build_library({"forehand": behind}, min_view_experts=8)
     assert set(library.views["forehand"]) == {"behind"}

@@ -3,7 +3,8 @@
 Every clip (video or keypoint file; videos go through the pose cache of `train`) is cleaned,
 made right-handed (hitting side read by the shipped hand model), its stroke found
 (`segment.main_stroke`) and its contact placed by the shipped contact model, as `analyze` does.
-Its `StrokeWindow` joins its class.
+Its `StrokeWindow`s join its class: that of the 2D image angles, and that of the 3D angles when
+the skeleton has the pose model's world landmarks (`chains.StrokeAngles.source`).
 """
 
 from __future__ import annotations
@@ -27,13 +28,14 @@ from tennis_coach.segment import SegmentConfig, main_stroke
 CARD_LIBRARIES = ("tennis-coach", "numpy", "scipy", "dtaidistance", "mediapipe")
 
 
-def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str = "auto",
-                  kinematics: KinematicsConfig = KinematicsConfig(),
-                  segment: SegmentConfig = SegmentConfig(), hand_model: Any = None,
-                  contact_model: Any = None) -> StrokeWindow:
-    """The window of the main stroke of a one-stroke clip (raw skeleton, real-time fps) on the
-    hitting side and around the contact `analyze` finds (`hand_model`, `contact_model`: as in
-    `analyze`; None: the shipped ones, False: none)."""
+def expert_windows(skeleton: SkeletonSequence, source: str = "", handedness: str = "auto",
+                   kinematics: KinematicsConfig = KinematicsConfig(),
+                   segment: SegmentConfig = SegmentConfig(), hand_model: Any = None,
+                   contact_model: Any = None) -> dict[str, StrokeWindow]:
+    """Angle source (`image`, and `world` with 3D landmarks) -> the window of the main stroke
+    of a one-stroke clip (raw skeleton, real-time fps) on the hitting side and around the
+    contact `analyze` finds (`hand_model`, `contact_model`: as in `analyze`; None: the shipped
+    ones, False: none)."""
     from tennis_coach.analysis import helper_models, side_and_strokes
 
     hands, contacts = helper_models(hand_model if handedness == "auto" else False, contact_model)
@@ -42,9 +44,10 @@ def expert_window(skeleton: SkeletonSequence, source: str = "", handedness: str 
     stroke, _ = main_stroke(prepared, segment)
     if contacts is not None:
         stroke = contacts.refine(prepared, [stroke], segment)[0]
-    angles = StrokeAngles.from_skeleton(prepared, side)
     view = stroke_view(prepared, stroke.contact).view
-    return StrokeWindow.around(angles, stroke, prepared.fps, source, view)
+    sources = ("image",) if prepared.world_xyz is None else ("image", "world")
+    return {name: StrokeWindow.around(StrokeAngles.from_skeleton(prepared, side, source=name),
+                                      stroke, prepared.fps, source, view) for name in sources}
 
 
 def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", command: str = "",
@@ -52,27 +55,36 @@ def build_from_folder(data: str | Path, cache_dir: str | Path = ".cache", comman
     """Build a library from class subfolders of expert clips; bad clips are skipped and listed.
     With `view_experts`, also a reference per (class, view) with that many experts of it."""
     from tennis_coach.analysis import helper_models
-    from tennis_coach.classify.training import discover, library_versions, load_skeletons
+    from tennis_coach.classify.training import discover, load_skeletons
 
     dataset = discover(data)
     kept, skeletons, skipped = load_skeletons(dataset, Path(cache_dir), progress)
     hands, contacts = helper_models()  # the shipped ones, loaded once
-    windows: dict[str, list[StrokeWindow]] = {}
+    windows: dict[str, dict[str, list[StrokeWindow]]] = {"image": {}, "world": {}}
     for path, label, skeleton in tqdm(list(zip(kept.paths, kept.labels, skeletons)),
                                       desc="references", disable=not progress):
-        windows.setdefault(label, []).append(expert_window(
-            skeleton, _relative(path, data), hand_model=hands, contact_model=contacts))
+        for name, window in expert_windows(skeleton, _relative(path, data), hand_model=hands,
+                                           contact_model=contacts).items():
+            windows[name].setdefault(label, []).append(window)
+    return build_library(windows["image"], _card(data, command, windows["image"], skipped),
+                         view_experts, windows["world"])
+
+
+def _card(data: str | Path, command: str, windows: dict[str, list[StrokeWindow]],
+          skipped: dict[str, str]) -> dict[str, Any]:
+    """The library's card: source, command, date, clips used and skipped, versions."""
+    from tennis_coach.classify.training import library_versions
+
     too_few = sorted(label for label, items in windows.items() if len(items) < MIN_EXPERTS)
     if len(too_few) == len(windows):
         raise InputError(data, f"every class has fewer than {MIN_EXPERTS} usable clips")
-    card: dict[str, Any] = {
+    return {
         "source_folder": str(Path(data).resolve()), "command": command,
         "created": datetime.date.today().isoformat(),
         "clips_used": {label: [w.source for w in items] for label, items in sorted(windows.items())},
         "clips_skipped": skipped, "classes_with_too_few_clips": too_few,
         "versions": library_versions(CARD_LIBRARIES),
     }
-    return build_library(windows, card, view_experts)
 
 
 def _relative(path: Path, root: str | Path) -> str:
@@ -104,14 +116,16 @@ def card_markdown(library: ReferenceLibrary) -> str:
              f"- source folder: `{card.get('source_folder', '')}`",
              f"- command: `{card.get('command', '')}`", f"- created: {card.get('created', '')}",
              "- versions: " + ", ".join(f"{k} {v}" for k, v in card.get("versions", {}).items()),
-             "", "| class | expert strokes | references of one view (experts) | phase starts "
-             "(s from contact) |", "|---|---|---|---|"]
+             "", "| class | expert strokes | 3D reference (experts) | references of one view "
+             "(experts) | phase starts (s from contact) |", "|---|---|---|---|---|"]
     for label in library.classes:
         ref = library.references[label]
         starts = ", ".join(f"{k} {v:+.2f}" for k, v in ref.phase_starts_s.items())
         views = ", ".join(f"{view} ({len(r.sources)})"
                           for view, r in library.views.get(label, {}).items()) or "none"
-        lines.append(f"| {label} | {len(ref.sources)} | {views} | {starts} |")
+        world = library.world.get(label)
+        lines.append(f"| {label} | {len(ref.sources)} | "
+                     f"{len(world.sources) if world else 'none'} | {views} | {starts} |")
     skipped = card.get("clips_skipped", {})
     lines += ["", f"## Clips skipped ({len(skipped)})", ""]
     lines += [f"- `{path}`: {problem}" for path, problem in skipped.items()] or ["none"]

@@ -24,6 +24,18 @@ lean and tilt are multiplied by `features.facing_sign`, so a stroke filmed from 
 behind read alike.
 A sample is valid where every keypoint of its angle is known after cleaning with confidence at
 least `min_confidence`, and the angle exists (a side-on shoulder line has none).
+
+Two sources of the same channels (`StrokeAngles.source`):
+- `world` (the default when the skeleton has the pose model's 3D world landmarks): angles between
+  the 3D segments, so they do not depend on where the camera stood (the joints low-passed as
+  `kinematics.clean` does the 2D ones, `features.smoothed_world`). Hip and shoulder: the thigh or
+  upper arm from the trunk's downward axis (neck -> pelvis); knee and elbow: the flexion between
+  the segments; trunk lean: the trunk's lean in the hips' frontal plane (towards the hitting hip
+  positive); shoulder tilt: the shoulder line against the horizontal (hitting shoulder higher
+  positive). Signs as above, no facing sign needed.
+- `image`: the 2D image angles above, for keypoint files without world landmarks.
+A reference is built from one source and a stroke is scored against a reference of its own
+source (`ReferenceLibrary.for_view`).
 """
 
 from __future__ import annotations
@@ -32,8 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tennis_coach.features import facing_sign
-from tennis_coach.kinematics import joint_angles
+from tennis_coach.features import facing_sign, smoothed_world
+from tennis_coach.kinematics import KinematicsConfig, joint_angles
 from tennis_coach.pose.sequence import SkeletonSequence
 
 CHAINS: dict[str, tuple[str, str]] = {
@@ -60,6 +72,8 @@ SEGMENTS = {"leg": (("right_hip", "right_knee"), ("right_knee", "right_ankle")),
             "arm": (("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"))}
 LEFT_SEGMENTS = (("left_hip", "left_knee"), ("left_knee", "left_ankle"))
 MIN_CONFIDENCE = 0.3
+SOURCES = ("world", "image")  # 3D world-landmark angles, 2D image angles
+UP = np.array([0.0, -1.0, 0.0])  # BlazePose's world y points down
 # Winter's proportions of the standing height H (as in `synth`): trunk (hip to shoulder joints)
 # 0.288 H; thigh 0.245, shank 0.246, upper arm 0.186, forearm 0.146 H, here over the trunk.
 TRUNK_HEIGHT_FRACTION = 0.288
@@ -97,22 +111,19 @@ class StrokeAngles:
 
     @classmethod
     def from_skeleton(cls, prepared: SkeletonSequence, handedness: str,
-                      min_confidence: float = MIN_CONFIDENCE) -> "StrokeAngles":
-        """From a cleaned skeleton already made right-handed (`kinematics.to_right_handed`)."""
-        table = joint_angles(prepared)
-        facing = facing_sign(prepared)
-        angles, valid = [], []
-        for channel in CHANNELS:
-            column, sign, keypoints = _SOURCES[channel]
-            values = table[column].to_numpy(float) * (sign if sign else facing)
-            known = np.ones(prepared.n_frames, dtype=bool)
-            for name in keypoints:
-                index = prepared.joint_names.index(name)
-                known &= np.isfinite(prepared.xy[:, index]).all(axis=1)
-                known &= prepared.confidence[:, index] >= min_confidence
-            angles.append(values)
-            valid.append(known & np.isfinite(values))
-        return cls(prepared.time_s, np.column_stack(angles), np.column_stack(valid), handedness)
+                      min_confidence: float = MIN_CONFIDENCE, source: str = "auto"
+                      ) -> "StrokeAngles":
+        """From a cleaned skeleton already made right-handed (`kinematics.to_right_handed`);
+        `source` "auto": `world` when it has 3D world landmarks, else `image`."""
+        if source == "auto":
+            source = "image" if prepared.world_xyz is None else "world"
+        if source == "world" and prepared.world_xyz is None:
+            raise ValueError("3D angles need the skeleton's world landmarks")
+        angles = world_angles_deg(prepared) if source == "world" else image_angles_deg(prepared)
+        known = _keypoints_known(prepared, min_confidence)
+        if source == "world":
+            known &= np.isfinite(prepared.world_xyz).all(axis=(1, 2))[:, None]
+        return cls(prepared.time_s, angles, known & np.isfinite(angles), handedness, source)
 
     def channel(self, name: str) -> np.ndarray:
         return self.angle_deg[:, self.channels.index(name)]
@@ -121,6 +132,67 @@ class StrokeAngles:
         """(T, 2) signed radians of a chain's (theta1, theta2) and their (T, 2) validity."""
         columns = [self.channels.index(name) for name in CHAINS[chain]]
         return np.radians(self.angle_deg[:, columns]), self.valid[:, columns]
+
+
+def image_angles_deg(prepared: SkeletonSequence) -> np.ndarray:
+    """(T, C) the channels from the 2D image angles, in the control convention."""
+    table = joint_angles(prepared)
+    facing = facing_sign(prepared)
+    return np.column_stack([table[column].to_numpy(float) * (sign if sign else facing)
+                            for column, sign, _ in (_SOURCES[c] for c in CHANNELS)])
+
+
+def world_angles_deg(prepared: SkeletonSequence,
+                     kinematics: KinematicsConfig = KinematicsConfig()) -> np.ndarray:
+    """(T, C) the channels from the 3D world landmarks, in the body's own planes (see the
+    module docstring), in the control convention."""
+    world = smoothed_world(prepared.world_xyz, prepared.fps, kinematics)
+    names = prepared.joint_names
+
+    def at(name: str) -> np.ndarray:
+        return world[:, names.index(name)]
+
+    down = at("pelvis") - at("neck")
+    across = at("right_hip") - at("left_hip")
+    across = across - np.outer(across @ UP, UP)
+    across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-9)
+    shoulders = at("right_shoulder") - at("left_shoulder")
+    level = np.linalg.norm(shoulders - np.outer(shoulders @ UP, UP), axis=1)
+    channels = {
+        "right_hip": angle_between_deg(at("right_knee") - at("right_hip"), down),
+        "right_knee": -angle_between_deg(at("right_knee") - at("right_hip"),
+                                         at("right_ankle") - at("right_knee")),
+        "left_hip": angle_between_deg(at("left_knee") - at("left_hip"), down),
+        "left_knee": -angle_between_deg(at("left_knee") - at("left_hip"),
+                                        at("left_ankle") - at("left_knee")),
+        "shoulder": angle_between_deg(at("right_elbow") - at("right_shoulder"), down),
+        "elbow": angle_between_deg(at("right_elbow") - at("right_shoulder"),
+                                   at("right_wrist") - at("right_elbow")),
+        "trunk_lean": np.degrees(np.arctan2((-down * across).sum(axis=1), -down @ UP)),
+        "shoulder_tilt": np.degrees(np.arctan2(shoulders @ UP, level)),
+    }
+    return np.column_stack([channels[c] for c in CHANNELS])
+
+
+def angle_between_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(T,) unsigned angle between rows of u and v (NaN where one has no length)."""
+    norms = np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.where(norms > 0, (u * v).sum(axis=-1) / norms, np.nan)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _keypoints_known(prepared: SkeletonSequence, min_confidence: float) -> np.ndarray:
+    """(T, C) every keypoint of each channel known with at least `min_confidence`."""
+    columns = []
+    for channel in CHANNELS:
+        known = np.ones(prepared.n_frames, dtype=bool)
+        for name in _SOURCES[channel][2]:
+            index = prepared.joint_names.index(name)
+            known &= np.isfinite(prepared.xy[:, index]).all(axis=1)
+            known &= prepared.confidence[:, index] >= min_confidence
+        columns.append(known)
+    return np.column_stack(columns)
 
 
 def segment_lengths_m(prepared: SkeletonSequence, kind: str, left: bool = False,

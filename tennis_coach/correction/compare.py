@@ -23,7 +23,8 @@ import numpy as np
 
 from tennis_coach.correction.cells import duration_ratios
 from tennis_coach.correction.chains import CHANNELS
-from tennis_coach.correction.reference import ClassReference, StrokeWindow, align, inverse, warp
+from tennis_coach.correction.reference import ClassReference, StrokeWindow
+from tennis_coach.correction.warping import align, inverse, warp
 
 MIN_VALID_FRACTION = 0.6
 SPIKE_DEG = 40.0  # a sample this far from both neighbours, the same way, is a pose glitch

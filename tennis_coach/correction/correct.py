@@ -1,7 +1,9 @@
 """One stroke through the correction: view, window, alignment, reachable target, deviation, scores.
 
-The reference is the class's reference of the stroke's camera view when the library has one
-(`ReferenceLibrary.for_view`), else the pooled one. When the stroke model is unsure of the class
+The angles are the 3D ones when the skeleton has world landmarks and the library a 3D reference
+of the class (`ReferenceLibrary.angle_source`), else the 2D ones; a 2D reference is the class's
+reference of the stroke's camera view when the library has one (`ReferenceLibrary.for_view`),
+else the pooled one. When the stroke model is unsure of the class
 (`classify.confidence.is_uncertain`: the rule the terminal and the tables use too) and the caller
 did not name the class, the stroke is aligned to each likely class's reference (those within
 `UNCERTAIN_MARGIN` of the top, at least two) and scored against the one it matches best: the
@@ -19,7 +21,8 @@ from tennis_coach.classify.confidence import likely_classes
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles
 from tennis_coach.correction.compare import Deviation, align_student, deviation
 from tennis_coach.correction.key_positions import KeyPosition, key_positions, key_times_s
-from tennis_coach.correction.reference import GRID_S, TIME_NORM, ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.reference import ReferenceLibrary, StrokeWindow
+from tennis_coach.correction.warping import GRID_S, TIME_NORM
 from tennis_coach.correction.scoring import Assessment, assess
 from tennis_coach.correction.target import CorrectionConfig, Targets, reachable_targets
 from tennis_coach.correction.view import ViewEstimate, stroke_view
@@ -62,7 +65,6 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
     if len(candidates) < 2:
         return _correct_as(prepared, stroke, label, handedness, library, config,
                            reference_name, angles)
-    angles = angles or StrokeAngles.from_skeleton(prepared, handedness)
     tried = {name: _correct_as(prepared, stroke, name, handedness, library, config,
                                reference_name, angles) for name in candidates}
     distance = {name: _match_distance(result) for name, result in tried.items()}
@@ -92,12 +94,14 @@ def _correct_as(prepared: SkeletonSequence, stroke: Stroke, label: str, handedne
                 angles: StrokeAngles | None) -> StrokeCorrection:
     """Score one stroke against the reference of `label` (of its view when there is one)."""
     view = stroke_view(prepared, stroke.contact)
-    reference, reference_view = library.for_view(label, view.view)
+    source = library.angle_source(label, prepared.world_xyz is not None)
+    reference, reference_view = library.for_view(label, view.view, source)
     if reference is None:
         return StrokeCorrection(label, config.mode, reference_name, None,
                                 f"no reference for class {label!r} in the library "
                                 f"(it has {', '.join(library.classes)})", view=view)
-    angles = angles or StrokeAngles.from_skeleton(prepared, handedness)
+    if angles is None or angles.source != source:
+        angles = StrokeAngles.from_skeleton(prepared, handedness, source=source)
     window = StrokeWindow.around(angles, stroke, prepared.fps, prepared.source, view.view)
     inside = np.isfinite(window.angle_deg).any(axis=1).mean()
     if inside < MIN_WINDOW_FRACTION:
@@ -141,6 +145,8 @@ def correction_dict(correction: StrokeCorrection) -> dict[str, Any]:
                            "mode": correction.mode, "reference": correction.reference,
                            "view": None if correction.view is None else correction.view.to_dict(),
                            "reference_view": correction.reference_view,
+                           "angles": None if correction.window is None
+                           else correction.window.angle_source,
                            "class_choice": correction.class_choice}
     if correction.assessment is None:
         return out

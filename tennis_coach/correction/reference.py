@@ -12,6 +12,11 @@ two robust spreads (1.4826 x the median absolute deviation, at least `SPREAD_FLO
 each expert's whole-stroke offset from the median (per channel: in 2D much of it is where the
 camera stood), and that of what is left once the offset is taken out (per sample, lightly
 smoothed over time). It is saved as JSON (a data format: loading runs no code).
+
+A library holds, per class, a reference of the 2D image angles (`references`: every expert has
+them) and, where the experts' skeletons had the pose model's 3D world landmarks, one of the 3D
+angles (`world`; `chains.StrokeAngles.source`). A stroke with world landmarks is scored against
+the 3D reference of its class, a keypoint file without them against the 2D one.
 """
 
 from __future__ import annotations
@@ -26,26 +31,20 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from tennis_coach.correction.cells import cell_scales, duration_ratios, raw_cells
-from tennis_coach.correction.chains import CHANNELS, StrokeAngles
+from tennis_coach.correction.chains import CHANNELS, SOURCES, StrokeAngles
 from tennis_coach.correction.key_positions import expert_ranges
 from tennis_coach.correction.view import UNKNOWN, VIEWS
+from tennis_coach.correction.warping import (AFTER_S, BEFORE_S, CONTACT_INDEX, GRID_S, RATE_HZ,
+                                             align, interp_valid, phase_spans, warp)
 from tennis_coach.errors import InputError
 from tennis_coach.files import write_atomic
 from tennis_coach.segment import PHASES, Stroke
 
 LIBRARY_FORMAT = "tennis_coach.references/1"
-RATE_HZ = 30.0
-BEFORE_S = 1.0
-AFTER_S = 0.6
-GRID_S = np.arange(-round(BEFORE_S * RATE_HZ), round(AFTER_S * RATE_HZ) + 1) / RATE_HZ
-CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
-TIME_NORM = np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)  # -1 start, 0 contact, 1 end
 SPREAD_FLOOR_DEG = 5.0
 MIN_EXPERTS = 3  # a sample with fewer experts behind it has no reference
 MIN_VIEW_EXPERTS = 8  # a class gets a reference of one camera view from this many experts
-DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
 REFINE_PASSES = 2
-CONTACT_HALF_WIDTH = 1  # samples either side of contact that make the `contact` phase
 
 
 @dataclass(frozen=True)
@@ -56,6 +55,7 @@ class StrokeWindow:
     phase_starts_s: dict[str, float]
     source: str = ""
     view: str = UNKNOWN  # the camera's view of the player (`correction.view`)
+    angle_source: str = "image"  # `chains.SOURCES`
 
     @classmethod
     def around(cls, angles: StrokeAngles, stroke: Stroke, fps: float, source: str = "",
@@ -67,10 +67,10 @@ class StrokeWindow:
         columns = []
         for c in range(len(angles.channels)):
             values = np.where(angles.valid[:, c], angles.angle_deg[:, c], np.nan)
-            columns.append(_interp_valid(positions, frames, values))
+            columns.append(interp_valid(positions, frames, values))
         starts = {phase.name: round((phase.start - stroke.contact) / fps, 4)
                   for phase in stroke.phases}
-        return cls(np.column_stack(columns), starts, source, view)
+        return cls(np.column_stack(columns), starts, source, view, angles.source)
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,7 @@ class ClassReference:
     # key position -> metric -> the experts' [10th, 90th percentile] (`key_positions`)
     key_ranges: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     cell_scale: dict[str, float] = field(default_factory=dict)  # `cells.cell_scales`
+    angle_source: str = "image"  # `chains.SOURCES`: 3D world-landmark or 2D image angles
 
     def alignment_scale_deg(self) -> np.ndarray:
         """(C,) each channel's typical spread (10 deg where unknown), weighting it in DTW."""
@@ -105,7 +106,8 @@ class ClassReference:
                 "n_experts": self.n_experts.astype(int).tolist(),
                 "offset_spread_deg": _rounded(self.offset_spread_deg[None])[0],
                 "phase_starts_s": self.phase_starts_s, "sources": list(self.sources),
-                "view": self.view, "key_ranges": self.key_ranges, "cell_scale": self.cell_scale}
+                "view": self.view, "key_ranges": self.key_ranges, "cell_scale": self.cell_scale,
+                "angle_source": self.angle_source}
 
     @classmethod
     def from_json_dict(cls, data: dict[str, Any]) -> "ClassReference":
@@ -133,17 +135,20 @@ class ClassReference:
                    key_ranges={str(k): {str(m): [float(v) for v in r] for m, r in metrics.items()}
                                for k, metrics in (data.get("key_ranges") or {}).items()},
                    cell_scale={str(k): float(v)
-                               for k, v in (data.get("cell_scale") or {}).items()})
+                               for k, v in (data.get("cell_scale") or {}).items()},
+                   angle_source=_angle_source(data.get("angle_source", "image")))
 
 
 @dataclass(frozen=True)
 class ReferenceLibrary:
-    """Class references (pooled over camera views), per-view ones where a class has enough
-    experts of that view, and the card saying how they were made."""
+    """Class references of the 2D angles (pooled over camera views), per-view ones where a
+    class has enough experts of that view, references of the 3D angles where the experts had
+    world landmarks, and the card saying how they were made."""
 
     references: dict[str, ClassReference]
     card: dict[str, Any] = field(default_factory=dict)
     views: dict[str, dict[str, ClassReference]] = field(default_factory=dict)  # class -> view
+    world: dict[str, ClassReference] = field(default_factory=dict)  # 3D angles, per class
 
     @property
     def classes(self) -> list[str]:
@@ -152,9 +157,18 @@ class ReferenceLibrary:
     def get(self, label: str) -> ClassReference | None:
         return self.references.get(label)
 
-    def for_view(self, label: str, view: str) -> tuple[ClassReference | None, str]:
-        """The reference of `label` filmed from `view` if the library has one, else the pooled
+    def angle_source(self, label: str, has_world: bool) -> str:
+        """`world` for a stroke with 3D landmarks whose class has a 3D reference, else `image`."""
+        return "world" if has_world and label in self.world else "image"
+
+    def for_view(self, label: str, view: str, angle_source: str = "image"
+                 ) -> tuple[ClassReference | None, str]:
+        """The reference of `label` for angles of `angle_source`: the 3D one (every view
+        pooled), or the 2D one filmed from `view` if the library has one, else the pooled 2D
         one; and why, in words."""
+        if angle_source == "world" and label in self.world:
+            return self.world[label], ("3D angles, pooled over every view (the body's own "
+                                       "planes do not depend on where the camera stood)")
         same_view = self.views.get(label, {}).get(view)
         if same_view is not None:
             return same_view, f"{view} view ({len(same_view.sources)} experts of that view)"
@@ -169,7 +183,8 @@ class ReferenceLibrary:
                 "card": self.card,
                 "references": {k: r.to_json_dict() for k, r in sorted(self.references.items())},
                 "views": {k: {v: r.to_json_dict() for v, r in sorted(views.items())}
-                          for k, views in sorted(self.views.items())}}
+                          for k, views in sorted(self.views.items())},
+                "world": {k: r.to_json_dict() for k, r in sorted(self.world.items())}}
         write_atomic(path, json.dumps(data, separators=(",", ":")))
         return Path(path)
 
@@ -197,11 +212,19 @@ class ReferenceLibrary:
                           for k, v in data["references"].items()}
             views = {str(k): {str(v): ClassReference.from_json_dict(r) for v, r in by_view.items()}
                      for k, by_view in (data.get("views") or {}).items()}
+            world = {str(k): replace(ClassReference.from_json_dict(v), angle_source="world")
+                     for k, v in (data.get("world") or {}).items()}
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise InputError(path, f"malformed reference library ({error})") from None
         if not references:
             raise InputError(path, "the reference library holds no stroke class")
-        return cls(references, dict(data.get("card") or {}), views)
+        return cls(references, dict(data.get("card") or {}), views, world)
+
+
+def _angle_source(name: Any) -> str:
+    if name not in SOURCES:
+        raise ValueError(f"angle_source {name!r} is not one of {', '.join(SOURCES)}")
+    return str(name)
 
 
 def default_library_path() -> Path:
@@ -213,77 +236,6 @@ def default_library_path() -> Path:
 
 def load_library(path: str | Path | None = None) -> ReferenceLibrary:
     return ReferenceLibrary.load(default_library_path() if path is None else path)
-
-
-# ----- alignment ---------------------------------------------------------------------------------
-def phase_spans(starts_s: dict[str, float]) -> dict[str, tuple[int, int]]:
-    """[start, stop) grid samples of each phase from phase start times (s from contact).
-
-    The `contact` phase is the contact sample and `CONTACT_HALF_WIDTH` either side; phases
-    outside the grid, or squeezed to nothing, are left out.
-    """
-    n = len(GRID_S)
-    c, w = CONTACT_INDEX, CONTACT_HALF_WIDTH
-    index = {name: int(np.clip(round(CONTACT_INDEX + s * RATE_HZ), 0, n))
-             for name, s in starts_s.items()}
-    bounds = {"ready": (index.get("ready", 0), index.get("backswing", 0)),
-              "backswing": (index.get("backswing", 0), index.get("forward_swing", c - w)),
-              "forward_swing": (index.get("forward_swing", c - w), c - w),
-              "contact": (c - w, c + w + 1), "follow_through": (c + w + 1, n)}
-    spans = {}
-    for name in PHASES:
-        start, stop = bounds[name]
-        start, stop = max(0, start), min(n, stop)
-        if name == "backswing":
-            stop = min(stop, c - w)
-        if stop - start >= 1:
-            spans[name] = (start, stop)
-    return spans
-
-
-def align(template_deg: np.ndarray, series_deg: np.ndarray, scale_deg: np.ndarray,
-          band: int = DTW_BAND) -> np.ndarray:
-    """(N,) fractional series sample matched to each template sample, contact on contact.
-
-    Dynamic time warping (dtaidistance, Sakoe-Chiba band `band`) on the channels divided by
-    `scale_deg`, separately before and after contact; the path is averaged per template sample,
-    smoothed and kept non-decreasing. Unknown samples are filled from neighbours (or the
-    template) for the matching only.
-    """
-    from dtaidistance import dtw_ndim
-
-    template = fill_unknown(template_deg, np.zeros_like(template_deg)) / scale_deg
-    series = fill_unknown(series_deg, template_deg) / scale_deg
-    mapping = np.empty(len(template))
-    for lo, hi in ((0, CONTACT_INDEX + 1), (CONTACT_INDEX, len(template))):
-        a = np.ascontiguousarray(template[lo:hi], dtype=np.double)
-        b = np.ascontiguousarray(series[lo:hi], dtype=np.double)
-        path = dtw_ndim.warping_path(a, b, window=band, use_c=True)
-        matched = np.zeros(hi - lo)
-        counts = np.zeros(hi - lo)
-        for i, j in path:
-            matched[i] += j
-            counts[i] += 1
-        half = matched / np.maximum(counts, 1)
-        half = gaussian_filter1d(half, 1.0, mode="nearest")
-        half = np.maximum.accumulate(np.clip(half, 0, hi - lo - 1))
-        half[0], half[-1] = 0.0, hi - lo - 1.0  # the window's ends and contact stay put
-        mapping[lo:hi] = lo + half
-    return np.maximum.accumulate(mapping)
-
-
-def warp(values: np.ndarray, mapping: np.ndarray) -> np.ndarray:
-    """(N, C) values read at the fractional samples of `mapping` (NaN stays NaN)."""
-    samples = np.arange(len(values))
-    return np.column_stack([_interp_valid(mapping, samples, values[:, c])
-                            for c in range(values.shape[1])])
-
-
-def inverse(mapping: np.ndarray) -> np.ndarray:
-    """The template sample matched to each series sample (mapping is non-decreasing)."""
-    n = len(mapping)
-    strictly = mapping + np.arange(n) * 1e-6
-    return np.interp(np.arange(n), strictly, np.arange(n, dtype=float))
 
 
 # ----- building --------------------------------------------------------------------------------
@@ -358,14 +310,18 @@ def spreads(deviations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] | None = None,
-                  min_view_experts: int = 0) -> ReferenceLibrary:
-    """A library from expert windows grouped by class (a class needs `MIN_EXPERTS` strokes);
-    with `min_view_experts` (at least `MIN_VIEW_EXPERTS`), also a reference per (class, view)
-    that has that many strokes."""
+                  min_view_experts: int = 0,
+                  world_windows: dict[str, list[StrokeWindow]] | None = None
+                  ) -> ReferenceLibrary:
+    """A library from expert windows of the 2D angles grouped by class (a class needs
+    `MIN_EXPERTS` strokes); with `world_windows`, the 3D references of the classes with that
+    many; with `min_view_experts` (at least `MIN_VIEW_EXPERTS`), also a 2D reference per
+    (class, view) that has that many strokes."""
     if min_view_experts and min_view_experts < MIN_VIEW_EXPERTS:
         raise ValueError(f"min_view_experts must be 0 or at least {MIN_VIEW_EXPERTS}")
-    references = {label: build_class_reference(label, items)
-                  for label, items in sorted(windows.items()) if len(items) >= MIN_EXPERTS}
+    references = _references(windows)
+    world = {label: replace(reference, angle_source="world")
+             for label, reference in _references(world_windows or {}).items()}
     views: dict[str, dict[str, ClassReference]] = {}
     for label in references if min_view_experts else ():
         for view in VIEWS:
@@ -373,7 +329,12 @@ def build_library(windows: dict[str, list[StrokeWindow]], card: dict[str, Any] |
             if len(seen) >= min_view_experts:
                 views.setdefault(label, {})[view] = replace(
                     build_class_reference(label, seen), view=view)
-    return ReferenceLibrary(references, card or {}, views)
+    return ReferenceLibrary(references, card or {}, views, world)
+
+
+def _references(windows: dict[str, list[StrokeWindow]]) -> dict[str, ClassReference]:
+    return {label: build_class_reference(label, items)
+            for label, items in sorted(windows.items()) if len(items) >= MIN_EXPERTS}
 
 
 # ----- internals ---------------------------------------------------------------------------------
@@ -396,31 +357,6 @@ def _nanmedian(stack: np.ndarray) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)
         return np.nanmedian(stack, axis=0)
-
-
-def _interp_valid(positions: np.ndarray, frames: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Linear interpolation at fractional frame positions; NaN next to unknown or outside."""
-    out = np.full(len(positions), np.nan)
-    inside = (positions >= 0) & (positions <= len(values) - 1)
-    lo = np.floor(np.clip(positions, 0, len(values) - 1)).astype(int)
-    hi = np.minimum(lo + 1, len(values) - 1)
-    weight = np.clip(positions, 0, len(values) - 1) - lo
-    both = inside & np.isfinite(values[lo]) & np.isfinite(values[hi])
-    out[both] = ((1 - weight) * values[lo] + weight * values[hi])[both]
-    return out
-
-
-def fill_unknown(values: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """Unknown samples interpolated along time; a channel with no sample takes the fallback."""
-    out = values.copy()
-    samples = np.arange(len(values))
-    for c in range(values.shape[1]):
-        known = np.isfinite(out[:, c])
-        if known.any():
-            out[:, c] = np.interp(samples, samples[known], out[known, c])
-        else:
-            out[:, c] = np.nan_to_num(fallback[:, c], nan=0.0)
-    return np.nan_to_num(out, nan=0.0)
 
 
 def _rounded(values: np.ndarray) -> list[list[float | None]]:

@@ -26,7 +26,7 @@ from tennis_coach.control import Admittance, HumanCoupling, TrackingModel, TwoLi
 from tennis_coach.correction.config import MODES, CorrectionConfig
 from tennis_coach.control.simulate import SimulationSettings
 from tennis_coach.correction.chains import CHAIN_KIND, CHAINS, CHANNELS, segment_lengths_m
-from tennis_coach.correction.reference import GRID_S, RATE_HZ, fill_unknown
+from tennis_coach.correction.warping import GRID_S, RATE_HZ, fill_unknown
 from tennis_coach.pose.sequence import SkeletonSequence
 
 STEPS_PER_SAMPLE = 34  # RK4 steps per grid sample: a 0.98 ms step, the paper's 1 ms nearly

@@ -20,7 +20,7 @@ import numpy as np
 from tennis_coach import __version__
 from tennis_coach.classify.confidence import uncertain_text
 from tennis_coach.correction.chains import CHANNELS, body_side
-from tennis_coach.correction.reference import TIME_NORM
+from tennis_coach.correction.warping import TIME_NORM
 from tennis_coach.correction.reference import GRID_S
 from tennis_coach.correction.scoring import PHASE_WORDS
 from tennis_coach.files import write_atomic
