@@ -152,7 +152,8 @@ def expert_rows(which: str = "both", min_view_experts: int = 0) -> list[dict]:
                      "angles": correction.window.angle_source if correction.window else None,
                      "advice": [[a.channel, a.phase, a.deviation, a.z] for a in a.advice]
                      if a else [],
-                     "cells": [[c.channel, c.phase, c.z] for c in a.cells] if a else [],
+                     "cells": [[c.channel, c.phase, c.z, c.mean_deviation] for c in a.cells]
+                     if a else [],
                      "first_advice_z": a.advice[0].z if a and a.advice else 0.0,
                      "first_advice": a.advice[0].message if a and a.advice else ""})
     return rows

@@ -3,9 +3,12 @@
 Cells (`cells`): per reliable channel, the whole stroke (its offset) and each phase (its local
 deviation, the offset taken out); per timed phase, its timing. Each has one signed z, its raw z
 over the scale the reference measured on its own experts for that cell, so that z reads "in
-units of what professionals do in this cell". The score and the advice both read that z. The
-offset and the local deviation do not overlap: a knee held straight all stroke long is one
-whole-stroke cell, a knee straight in one phase that phase's cell.
+units of what professionals do in this cell", and never less than the degrees the advice would
+state over `MAX_DEG_PER_Z` (so a cell whose professionals vary widely still counts a large
+deviation as large: a line of 4 x `MAX_DEG_PER_Z` degrees or more means a score below 75). The
+score and the advice both read that z. The offset and the local deviation do not overlap: a knee
+held straight all stroke long is one whole-stroke cell, a knee straight in one phase that
+phase's cell.
 
 Scores (documented in docs/correction.md):
 - the stroke's deviation D = the `NORM_ORDER`-norm of all its cells' |z|, (sum |z|^p)^(1/p): never
@@ -20,9 +23,14 @@ Scores (documented in docs/correction.md):
   the same on the norm of that phase's cells (joints and timing); cell score: on its own |z|.
 All are bounded 0-100, deterministic, and never rise as any deviation grows.
 
-Advice. Cells are ranked by |z|; those over `ADVICE_MIN_Z` and `ADVICE_MIN_DEG` give up to
-`MAX_ADVICE` sentences with their numbers and the direction to correct (bend / straighten,
-raise / lower, earlier / later).
+Advice: one line per joint, so a coach never reads two lines about one joint. Each joint's line
+comes from its cell of largest |z|; joints (and timing cells) are ranked by that |z|, and those
+over `ADVICE_MIN_Z` give up to `MAX_ADVICE` sentences with their numbers and the direction to
+correct (bend / straighten, raise / lower, earlier / later). A phase line states the deviation
+from the target in that phase as the student shows it (the whole-stroke offset plus the phase's
+own deviation, `Cell.phase_deviation`); where the offset outweighs the phase's own deviation (the
+phase lies on the other side of the offset, nearer the target), the joint's line is the
+whole-stroke one, with that phase's figure in brackets. Lines under `ADVICE_MIN_DEG` are left out.
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ from tennis_coach.correction.compare import Deviation
 
 NORM_ORDER = 12.0
 HALF_SCORE_Z = 9.4
+MAX_DEG_PER_Z = 12.0  # a cell's z is at least its stated degrees over this
 ADVICE_MIN_Z = 1.0
 ADVICE_MIN_DEG = 5.0
 MAX_ADVICE = 3
@@ -71,6 +80,7 @@ class Cell:
     mean_deviation: float  # deg, or the duration ratio for timing
     z: float  # signed, in expert spreads
     score: float
+    phase_deviation: float = float("nan")  # deg: offset + the phase's own (NaN: timing)
 
 
 @dataclass(frozen=True)
@@ -119,12 +129,32 @@ def cells_of(dev: Deviation) -> list[Cell]:
     """Every whole-stroke and (channel, phase) cell with known samples, then the timing cells,
     each with its raw z over the reference's scale of that cell (`cells`)."""
     cells = []
+    offsets = dict(zip(CHANNELS, dev.offset_deg))
     for raw in raw_cells(dev.local_deg, dev.spread_deg, dev.offset_deg, dev.offset_spread_deg,
                          dev.phases, dev.duration_ratio):
         z = raw.raw_z / dev.cell_scale.get(raw.key, 1.0)
+        seen = float("nan")
+        if raw.channel != "timing":
+            seen = raw.deviation + (0.0 if raw.phase == WHOLE_STROKE
+                                    else float(np.nan_to_num(offsets[raw.channel])))
+            z = floored_z(z, stated_deg(raw.deviation, seen))
         cells.append(Cell(raw.channel, raw.phase, round(raw.deviation, 3), round(z, 3),
-                          score_of(abs(z))))
+                          score_of(abs(z)), round(seen, 3)))
     return cells
+
+
+def stated_deg(own_deg: float, seen_deg: float) -> float:
+    """The degrees a cell's advice states: what the student shows in the phase (offset + own)
+    when it lies on the side of the cell's own deviation, else the own deviation."""
+    return seen_deg if np.sign(seen_deg) == np.sign(own_deg) else own_deg
+
+
+def floored_z(z: float, stated: float) -> float:
+    """z, raised in size to |stated| / `MAX_DEG_PER_Z` where that is larger (sign kept)."""
+    floor = abs(stated) / MAX_DEG_PER_Z
+    if abs(z) >= floor:
+        return z
+    return float(np.copysign(floor, z if z != 0 else stated))
 
 
 def assess(dev: Deviation, handedness: str) -> Assessment:
@@ -150,19 +180,25 @@ def grade_of(score: float) -> str:
 
 
 def rank_advice(cells: list[Cell], handedness: str) -> list[Advice]:
-    """The cells with the largest |z|, as sentences (the score reads the same z)."""
-    ranked = sorted(cells, key=lambda c: (-abs(c.z), c.channel, c.phase))
+    """One line per joint from its cell of largest |z|, the joints and timing cells ranked by
+    that |z| (the score reads the same z; see the module docstring)."""
+    worst: dict[str, Cell] = {}
+    for cell in cells:
+        key = cell.channel if cell.channel != "timing" else f"timing@{cell.phase}"
+        if key not in worst or abs(cell.z) > abs(worst[key].z):
+            worst[key] = cell
+    offsets = {c.channel: c.mean_deviation for c in cells if c.phase == WHOLE_STROKE}
     advice = []
-    for cell in ranked:
+    for cell in sorted(worst.values(), key=lambda c: (-abs(c.z), c.channel, c.phase)):
         if len(advice) == MAX_ADVICE or abs(cell.z) < ADVICE_MIN_Z:
             break
-        if cell.channel != "timing" and abs(cell.mean_deviation) < ADVICE_MIN_DEG:
-            continue
-        advice.append(_advice(len(advice) + 1, cell, handedness))
+        line = _advice(len(advice) + 1, cell, handedness, offsets.get(cell.channel, 0.0))
+        if line.kind == "timing" or abs(line.deviation) >= ADVICE_MIN_DEG:
+            advice.append(line)
     return advice
 
 
-def _advice(priority: int, cell: Cell, handedness: str) -> Advice:
+def _advice(priority: int, cell: Cell, handedness: str, offset_deg: float) -> Advice:
     phase = PHASE_WORDS[cell.phase]
     if cell.channel == "timing":
         longer = cell.mean_deviation > 1
@@ -172,13 +208,26 @@ def _advice(priority: int, cell: Cell, handedness: str) -> Advice:
         return Advice(priority, "timing", "timing", cell.phase, "timing", cell.mean_deviation,
                       "x reference duration", cell.z, f"{phase}: lasts {how}")
     joint = body_side(cell.channel, handedness)
-    above, below = DIRECTION_WORDS[_kind(cell.channel)]
-    state, fix = above if cell.mean_deviation > 0 else below
+    deviation, where, aside = cell.mean_deviation, cell.phase, ""
+    if cell.phase != WHOLE_STROKE:
+        if stated_deg(cell.mean_deviation, cell.phase_deviation) == cell.phase_deviation:
+            deviation = cell.phase_deviation
+        else:  # the phase is nearer the target than the rest: the offset is the fault
+            deviation, where = offset_deg, WHOLE_STROKE
+            seen = above_below(cell.channel, cell.phase_deviation)[0]
+            aside = f" ({abs(cell.phase_deviation):.0f} deg {seen} in the {phase})"
+    state, fix = above_below(cell.channel, deviation)
     joins = ":" if _kind(cell.channel) in ("lean", "tilt") else ","  # their fixes are sentences
-    message = (f"{phase}: {joint} {abs(cell.mean_deviation):.0f} deg {state} than the "
-               f"target{joins} {fix}")
-    return Advice(priority, joint, cell.channel, cell.phase, "angle", cell.mean_deviation, "deg",
+    message = (f"{PHASE_WORDS[where]}: {joint} {abs(deviation):.0f} deg {state} than the "
+               f"target{aside}{joins} {fix}")
+    return Advice(priority, joint, cell.channel, where, "angle", round(deviation, 3), "deg",
                   cell.z, message)
+
+
+def above_below(channel: str, deviation: float) -> tuple[str, str]:
+    """(state, fix) words of a channel's deviation from the target (`DIRECTION_WORDS`)."""
+    above, below = DIRECTION_WORDS[_kind(channel)]
+    return above if deviation > 0 else below
 
 
 def _kind(channel: str) -> str:

@@ -5,6 +5,9 @@ Correction video: the student's cleaned skeleton on every frame and, during each
 window (contact + `GRID_S`, in real seconds), a ghost of the target posture on the limbs its
 advice names: the target angle theta_e drawn on the student's own segment lengths, by rotating
 the distal segment(s) about the joint (`GHOST_LIMBS`), with the stroke's label, phase and score.
+When the stroke was scored in 3D angles, the image shows their projection: the ghost is the 3D
+correction (target minus student, in the joint's unsigned angle) applied to the 2D limb
+(`ghost_goals_deg`).
 Lean and tilt advice is shown as text only. Channels are those of the right-handed skeleton, so a
 left-hander's `right_knee` is his image `left_knee` (`limb_joints`).
 """
@@ -110,6 +113,8 @@ class StrokeOverlay:
     phases: dict[str, tuple[int, int]]  # [start, stop) grid samples
     advice: tuple[tuple[str, str], ...]  # (phase, message)
     status: str  # the score, or why the stroke is not scored
+    student_deg: np.ndarray | None = None  # (N, C) on GRID_S, the angles scored
+    angle_source: str = "image"  # `chains.SOURCES` of those angles
 
     @classmethod
     def of(cls, stroke: "StrokeResult", fps: float) -> "StrokeOverlay":
@@ -126,12 +131,16 @@ class StrokeOverlay:
         return cls(int(np.ceil(first)), int(np.floor(last)), stroke.contact_frame, fps, title,
                    channels, correction.deviation.target_deg, correction.deviation.phases,
                    tuple((a.phase, a.message) for a in advice),
-                   f"score {score:.0f}/100" if np.isfinite(score) else "no score")
+                   f"score {score:.0f}/100" if np.isfinite(score) else "no score",
+                   correction.deviation.student_deg, correction.window.angle_source)
 
     def target_deg_at(self, frame: int, channel: str) -> float:
         """theta_e of a channel at a source frame (NaN where unknown)."""
-        t_s = (frame - self.contact_frame) / self.fps
-        return float(np.interp(t_s, GRID_S, self.target_deg[:, CHANNELS.index(channel)]))
+        return at_time(self.target_deg, (frame - self.contact_frame) / self.fps, channel)
+
+    def student_deg_at(self, frame: int, channel: str) -> float:
+        """The student's scored angle of a channel at a source frame (NaN where unknown)."""
+        return at_time(self.student_deg, (frame - self.contact_frame) / self.fps, channel)
 
     def phase_at(self, frame: int) -> str:
         sample = CONTACT_INDEX + round((frame - self.contact_frame) / self.fps * RATE_HZ)
@@ -223,11 +232,38 @@ def draw_correction_frame(image: np.ndarray, result: "AnalysisResult", frame: in
         return
     overlay = min(inside, key=lambda o: abs(frame - o.contact_frame))
     if xy is not None:
-        targets = {ch: overlay.target_deg_at(frame, ch) for ch in overlay.ghost_channels}
-        ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, targets)
+        goals = ghost_goals_deg(xy, skeleton.joint_names, result.handedness,
+                                {ch: overlay.target_deg_at(frame, ch)
+                                 for ch in overlay.ghost_channels},
+                                {ch: overlay.student_deg_at(frame, ch)
+                                 for ch in overlay.ghost_channels}, overlay.angle_source)
+        ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, goals)
         for limb in limbs:
             draw_ghost(image, ghost[limb])
     draw_caption(image, overlay.lines(frame, result.handedness), xy)
+
+
+def at_time(values_deg: np.ndarray, t_s: float, channel: str) -> float:
+    """A channel of (N, C) values on `GRID_S` at `t_s` from contact (NaN where unknown)."""
+    return float(np.interp(t_s, GRID_S, values_deg[:, CHANNELS.index(channel)]))
+
+
+def ghost_goals_deg(xy: np.ndarray, names: tuple[str, ...], handedness: str,
+                    targets_deg: dict[str, float], students_deg: dict[str, float],
+                    angle_source: str) -> dict[str, float]:
+    """Channel -> the unsigned 2D angle its ghost limb is drawn at: the target itself for 2D
+    angles; for 3D ones, the limb's 2D angle now plus the 3D correction (|target| - |student|),
+    within 0-180 deg."""
+    if angle_source != "world":
+        return targets_deg
+    goals = {}
+    for channel, target_deg in targets_deg.items():
+        pivot, (a, b), moved = limb_joints(channel, handedness)
+        points = xy[[names.index(name) for name in (pivot, a, b, moved[0])]]
+        now_deg = _unsigned_deg(points[2] - points[1], points[3] - points[0])
+        change_deg = abs(target_deg) - abs(students_deg[channel])
+        goals[channel] = float(np.clip(now_deg + change_deg, 0.0, 180.0))
+    return goals
 
 
 def ghost_pose(xy: np.ndarray, names: tuple[str, ...], handedness: str,

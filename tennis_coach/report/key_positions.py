@@ -3,9 +3,9 @@
 For each key position of a scored stroke (`correction.key_positions`): a thumbnail of the
 student's frame read from the clip (a keypoint file: a white canvas), cropped to the player,
 with the skeleton and, in magenta, the target posture (theta_e) of the legs and the hitting arm
-drawn on the student's own segments; under it the metrics with the student's value, the experts'
-10th-90th percentile range (same class, and same view where the library has it) and a green /
-amber / red mark.
+drawn on the student's own segments (for 3D angles: the 3D correction applied to the 2D
+limb); under it the metrics with the student's value, the experts' 10th-90th percentile range
+(same class, and same view where the library has it) and a green / amber / red mark.
 """
 
 from __future__ import annotations
@@ -17,11 +17,9 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from tennis_coach.correction.chains import CHANNELS
-from tennis_coach.correction.reference import GRID_S
 from tennis_coach.errors import InputError
-from tennis_coach.report.annotated_video import (GHOST_LIMBS, draw_ghost, draw_skeleton,
-                                                 ghost_pose)
+from tennis_coach.report.annotated_video import (GHOST_LIMBS, at_time, draw_ghost, draw_skeleton,
+                                                 ghost_goals_deg, ghost_pose)
 from tennis_coach.video import iter_frames, probe
 
 if TYPE_CHECKING:
@@ -83,12 +81,14 @@ def key_position_thumbnails(result: "AnalysisResult", stroke: "StrokeResult"
         image = images.get(key.frame)
         if image is None:
             image = _canvas(xy)
-        target_deg = correction.deviation.target_deg
-        targets = {channel: float(np.interp(key.time_s, GRID_S,
-                                            target_deg[:, CHANNELS.index(channel)]))
-                   for channel in GHOST_LIMBS}
+        dev = correction.deviation
+        goals = ghost_goals_deg(
+            xy, skeleton.joint_names, result.handedness,
+            {ch: at_time(dev.target_deg, key.time_s, ch) for ch in GHOST_LIMBS},
+            {ch: at_time(dev.student_deg, key.time_s, ch) for ch in GHOST_LIMBS},
+            correction.window.angle_source)
         draw_skeleton(image, xy, skeleton.joint_names, result.handedness)
-        ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, targets)
+        ghost, limbs = ghost_pose(xy, skeleton.joint_names, result.handedness, goals)
         for limb in limbs:
             draw_ghost(image, ghost[limb])
         out[key.position] = _png(_crop(image, np.vstack([xy, ghost])))
