@@ -56,7 +56,7 @@ def test_one_joint_far_out_costs_points_however_good_the_rest_is():
     assert abs(one_bad.advice[0].z) > 4 and one_bad.score < 75  # the consistency rule
     # a second bad cell costs more still, and no deviation ever raises the score
     two_bad = assess(deviation({("elbow", "follow_through"): 60.0,
-                                ("left_knee", "backswing"): 40.0}, 3.0), "right").score
+                                ("left_knee", "backswing"): 60.0}, 3.0), "right").score
     assert two_bad < one_bad.score
 
 
@@ -188,5 +188,5 @@ def test_grades_say_what_the_score_means():
     assert grade_of(95).startswith("excellent") and grade_of(90).startswith("excellent")
     assert grade_of(80).startswith("good") and grade_of(60).startswith("needs work")
     assert grade_of(20).startswith("major fault")
-    assert score_of(1.43) >= 90 > score_of(1.5)  # the table of docs/correction.md
+    assert score_of(1.63) >= 90 > score_of(1.7)  # the table of docs/correction.md
     assert score_of(4.0) < 75 <= score_of(3.9)

@@ -8,13 +8,14 @@ timing of a timed phase. Its raw z:
   offset spread;
 - timing cell: log(duration ratio) / log(`TIMING_UNIT`).
 The reference build computes the raw z of each of its own experts' cells, each expert against
-the template of the others, and keeps per cell their root mean square times `UNSEEN_FACTOR`
-(`cell_scales`, at least `SCALE_FLOOR`): the scale that makes a cell's z read "in units of what
-professionals do in this very cell", so cells of 3 samples and cells of 20, steady joints and
-busy ones, weigh alike. A student's cell z = raw z / scale. `UNSEEN_FACTOR` was measured on the
-strokes7 tuning folds (clips n = 1..20, block folds): professionals of a block the library never
-saw deviate 1.25 times as much (root mean square of their cell z) as the leave-one-out experts,
-whose neighbours (same player, same session) stay in the template.
+the template of the others, and keeps per cell their root mean square times the angles'
+`UNSEEN_FACTOR` (`cell_scales`, at least `SCALE_FLOOR`): the scale that makes a cell's z read
+"in units of what professionals do in this very cell", so cells of 3 samples and cells of 20,
+steady joints and busy ones, weigh alike. A student's cell z = raw z / scale. `UNSEEN_FACTOR`
+was measured on the strokes7 tuning folds (clips n = 1..20, block folds): professionals of a
+block the library never saw deviate 1.17 times (3D angles; 1.25 in 2D) as much (root mean square
+of their cell z) as the leave-one-out experts, whose neighbours (same player, same session) stay
+in the template.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ TIMED_PHASES = ("backswing", "forward_swing", "follow_through")
 TIMING_UNIT = 1.5
 MIN_KNOWN_FRACTION = 0.5
 SCALE_FLOOR = 0.5
-UNSEEN_FACTOR = 1.25
+UNSEEN_FACTOR = {"world": 1.17, "image": 1.25}  # per `chains.SOURCES`
 MIN_EXPERT_CELLS = 3  # experts with the cell needed to measure its scale
 
 
@@ -71,14 +72,15 @@ def raw_cells(local_deg: np.ndarray, spread_deg: np.ndarray, offset_deg: np.ndar
     return cells
 
 
-def cell_scales(experts: list[list[RawCell]]) -> dict[str, float]:
-    """Per cell key, the root mean square of the experts' raw z times `UNSEEN_FACTOR` (at
-    least `SCALE_FLOOR`)."""
+def cell_scales(experts: list[list[RawCell]], angle_source: str = "image") -> dict[str, float]:
+    """Per cell key, the root mean square of the experts' raw z times the `UNSEEN_FACTOR` of
+    their angles (at least `SCALE_FLOOR`)."""
+    factor = UNSEEN_FACTOR[angle_source]
     values: dict[str, list[float]] = {}
     for cells in experts:
         for cell in cells:
             values.setdefault(cell.key, []).append(cell.raw_z)
-    return {key: round(max(UNSEEN_FACTOR * float(np.sqrt(np.mean(np.square(v)))),
+    return {key: round(max(factor * float(np.sqrt(np.mean(np.square(v)))),
                            SCALE_FLOOR), 4)
             for key, v in sorted(values.items()) if len(v) >= MIN_EXPERT_CELLS}
 

@@ -288,7 +288,7 @@ def leave_one_out_scales(label: str, windows: list[StrokeWindow]) -> dict[str, f
         experts.append(raw_cells(dev - offset, others.spread_deg, offset,
                                  others.offset_spread_deg, spans,
                                  duration_ratios(mapping, spans)))
-    return cell_scales(experts)
+    return cell_scales(experts, windows[0].angle_source)
 
 
 def spreads(deviations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,11 +14,12 @@ Scores (documented in docs/correction.md):
 - the stroke's deviation D = the `NORM_ORDER`-norm of all its cells' |z|, (sum |z|^p)^(1/p): never
   below the worst cell's |z|, raised a little by the next worst ones (a soft maximum), so one
   joint far outside the professionals' range costs points however good the rest is;
-- score = 100 * 2^(-D / `HALF_SCORE_Z`): 100 only without any deviation, falling from the first
-  degree (no dead zone), 90 at D = 1.43, 75 at 3.9, 50 at D = `HALF_SCORE_Z`; the constants
-  were set on the strokes7 tuning folds (clips n = 1..20) so that a stroke with a cell beyond 4
-  spreads scores below 75 and professionals the library never saw score a median of at least
-  80 in every class (docs/correction.md);
+- score = 100 * 2^(-(D / `HALF_SCORE_Z`)^`SCORE_SHAPE`): 100 only without any deviation, falling
+  from the first degree (no dead zone), 90 at D = 1.64, 75 at 3.92, 50 at D = `HALF_SCORE_Z`;
+  `HALF_SCORE_Z` is set so that a stroke with a cell beyond 4 spreads scores below 75, and the
+  order, the shape and `MAX_DEG_PER_Z` were chosen on the strokes7 tuning folds (clips
+  n = 1..20, 3D angles) so that professionals the library never saw score a median of 80-90
+  and a 10th percentile of at least 60 in every class (docs/correction.md);
 - joint score: the same on the norm of that joint's cells (whole stroke and phases); phase score:
   the same on the norm of that phase's cells (joints and timing); cell score: on its own |z|.
 All are bounded 0-100, deterministic, and never rise as any deviation grows.
@@ -43,13 +44,14 @@ from tennis_coach.correction.cells import WHOLE_STROKE, raw_cells
 from tennis_coach.correction.chains import CHANNELS, body_side
 from tennis_coach.correction.compare import Deviation
 
-NORM_ORDER = 12.0
-HALF_SCORE_Z = 9.4
-MAX_DEG_PER_Z = 12.0  # a cell's z is at least its stated degrees over this
+NORM_ORDER = 16.0
+SCORE_SHAPE = 1.15
+HALF_SCORE_Z = 8.42  # 4 spreads score 74.5
+MAX_DEG_PER_Z = 15.0  # a cell's z is at least its stated degrees over this
 ADVICE_MIN_Z = 1.0
 ADVICE_MIN_DEG = 5.0
 MAX_ADVICE = 3
-# (lowest score, words): what a score means, from the formula (90: D <= 1.43, 75: D <= 3.9)
+# (lowest score, words): what a score means, from the formula (90: D <= 1.64, 75: D <= 3.92)
 GRADES = ((90.0, "excellent: every joint within the professionals' range"),
           (75.0, "good: no joint more than 4 spreads outside the professionals' range"),
           (50.0, "needs work: a joint clearly outside the professionals' range"),
@@ -115,8 +117,9 @@ class Assessment:
 
 
 def score_of(deviation_z: float) -> float:
-    """100 * 2^(-D / `HALF_SCORE_Z`), rounded to 0.1: 100 at D = 0, 50 at `HALF_SCORE_Z`."""
-    return round(100.0 * 2.0 ** (-max(deviation_z, 0.0) / HALF_SCORE_Z), 1)
+    """100 * 2^(-(D / `HALF_SCORE_Z`)^`SCORE_SHAPE`), rounded to 0.1: 100 at D = 0, 50 at
+    `HALF_SCORE_Z`."""
+    return round(100.0 * 2.0 ** (-(max(deviation_z, 0.0) / HALF_SCORE_Z) ** SCORE_SHAPE), 1)
 
 
 def soft_max(z: list[float] | np.ndarray) -> float:

@@ -1,0 +1,48 @@
+"""Which way the hitting hand crosses the body at contact, from the pose model's 3D landmarks.
+
+A forehand (and a forehand volley, a serve, a smash) swings the hitting hand from its own side
+towards the other (right to left for a right-hander); a backhand (and a slice, a backhand volley)
+from the other side towards the hitting side. In the hips' frame (`features.hip_frame`: across
+towards the right hip, in torso lengths) the hitting wrist's across velocity, averaged over
+`HALF_WINDOW_FRAMES` either side of contact, tells them apart: `forehand` below
+-`MIN_SPEED_TORSO_PER_S`, `backhand` above it, "" between or without 3D landmarks. On the strokes7
+tuning clips (n = 1..20) its sign is right for 95 % of forehands and backhands and 70-80 % of
+slices and volleys (bench: `bench_correction.py fallback`). The class fallback of `correct`
+uses it to drop the likely classes of the other side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tennis_coach.features import hip_frame, smoothed_world
+from tennis_coach.kinematics import KinematicsConfig
+from tennis_coach.pose.sequence import SkeletonSequence
+
+HALF_WINDOW_FRAMES = 3
+MIN_SPEED_TORSO_PER_S = 1.0
+# the strokes7 classes by the side their swing crosses from (other classes: unknown)
+SWING_SIDE = {"forehand": "forehand", "f_volley": "forehand", "serve": "forehand",
+              "smash": "forehand", "backhand": "backhand", "b_slice": "backhand",
+              "b_volley": "backhand"}
+
+
+def across_speed(prepared: SkeletonSequence, contact_frame: float) -> float:
+    """The hitting wrist's across velocity at contact, torso lengths per s (NaN without 3D)."""
+    if prepared.world_xyz is None or prepared.n_frames < 2:
+        return float("nan")
+    body = hip_frame(smoothed_world(prepared.world_xyz, prepared.fps, KinematicsConfig()))
+    across = body[:, prepared.joint_names.index("right_wrist"), 0]
+    velocity = np.gradient(across) * prepared.fps
+    centre = int(round(contact_frame))
+    part = velocity[max(centre - HALF_WINDOW_FRAMES, 0):centre + HALF_WINDOW_FRAMES + 1]
+    part = part[np.isfinite(part)]
+    return float(np.mean(part)) if part.size else float("nan")
+
+
+def swing_side(prepared: SkeletonSequence, contact_frame: float) -> str:
+    """`forehand`, `backhand`, or "" (too slow across, or no 3D landmarks): see the docstring."""
+    speed = across_speed(prepared, contact_frame)
+    if not np.isfinite(speed) or abs(speed) < MIN_SPEED_TORSO_PER_S:
+        return ""
+    return "backhand" if speed > 0 else "forehand"
