@@ -209,3 +209,31 @@ def test_the_3d_ghost_is_the_3d_correction_applied_to_the_2d_limb():
     assert goals["right_knee"] == pytest.approx(60.0, abs=0.5)  # seen side-on, 3D = 2D
     assert ghost_goals_deg(xy, names, "right", {"elbow": 20.0}, {"elbow": 60.0},
                            "image") == {"elbow": 20.0}
+
+
+@pytest.mark.parametrize("speed, side", [(2.0, "backhand"), (-2.0, "forehand"), (0.5, "")])
+def test_swing_side_reads_which_way_the_hitting_hand_crosses_the_body(speed, side):
+    from tennis_coach.correction.swing import swing_side
+
+    skeleton = body_turned(35.0)
+    world = skeleton.world_xyz.copy()
+    right, left = (world[0, JOINT_INDEX[f"{s}_hip"]] for s in ("right", "left"))
+    across = (right - left) / np.linalg.norm(right - left)
+    torso_m = np.linalg.norm(world[0, JOINT_INDEX["neck"]] - world[0, JOINT_INDEX["pelvis"]])
+    time_s = np.arange(skeleton.n_frames)[:, None] / skeleton.fps
+    for joint in ("right_wrist", "right_index"):
+        world[:, JOINT_INDEX[joint]] += across * speed * torso_m * time_s
+    assert swing_side(skeleton.replace(world_xyz=world), 20) == side
+    assert swing_side(skeleton.replace(world_xyz=None), 20) == ""
+
+
+def test_the_class_fallback_keeps_the_likely_classes_of_the_swing_side():
+    from tennis_coach.correction.swing import same_side
+
+    probabilities = {"f_volley": 0.49, "backhand": 0.24, "forehand": 0.15, "serve": 0.12}
+    likely = ["f_volley", "backhand"]
+    assert same_side(likely, probabilities, "forehand") == ["f_volley", "forehand"]
+    assert same_side(likely, probabilities, "backhand") == ["backhand"]
+    assert same_side(likely, probabilities, "") == likely
+    assert same_side(["forehand", "f_volley"], probabilities, "backhand") == \
+        ["forehand", "f_volley"]  # none of that side: the stroke model outweighs the cue

@@ -7,7 +7,10 @@ else the pooled one. When the stroke model is unsure of the class
 (`classify.confidence.is_uncertain`: the rule the terminal and the tables use too) and the caller
 did not name the class, the stroke is aligned to each likely class's reference (those within
 `UNCERTAIN_MARGIN` of the top, at least two) and scored against the one it matches best: the
-smallest root mean square of (student - reference) / spread after dynamic time warping.
+smallest root mean square of (student - reference) / spread after dynamic time warping. Where
+the 3D landmarks show clearly which side the hitting hand crossed the body from at contact
+(`swing.swing_side`), the likely classes of the other side are dropped and the likeliest classes
+of that side take their place (`swing.same_side`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from tennis_coach.correction.key_positions import KeyPosition, key_positions, ke
 from tennis_coach.correction.reference import ReferenceLibrary, StrokeWindow
 from tennis_coach.correction.warping import GRID_S, TIME_NORM
 from tennis_coach.correction.scoring import Assessment, assess
+from tennis_coach.correction.swing import same_side, swing_side
 from tennis_coach.correction.target import CorrectionConfig, Targets, reachable_targets
 from tennis_coach.correction.view import ViewEstimate, stroke_view
 from tennis_coach.pose.sequence import SkeletonSequence
@@ -65,17 +69,23 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
     if len(candidates) < 2:
         return _correct_as(prepared, stroke, label, handedness, library, config,
                            reference_name, angles)
+    side = swing_side(prepared, stroke.contact)
+    likely = candidates
+    candidates = same_side(candidates, {k: v for k, v in probabilities.items()
+                                        if k in library.classes}, side)
     tried = {name: _correct_as(prepared, stroke, name, handedness, library, config,
                                reference_name, angles) for name in candidates}
     distance = {name: _match_distance(result) for name, result in tried.items()}
     best = min(candidates, key=lambda name: (distance[name], -probabilities[name]))
-    shares = ", ".join(f"{name} {probabilities[name]:.0%}" for name in candidates)
+    shares = ", ".join(f"{name} {probabilities[name]:.0%}" for name in likely)
+    swing = (f"; the hitting hand crossed the body from the {side} side at contact, so "
+             f"{' and '.join(candidates)} were tried" if candidates != likely else "")
     choice = {"candidates": {name: {"probability": round(float(probabilities[name]), 4),
                                     "distance": None if not np.isfinite(distance[name])
                                     else round(distance[name], 3)} for name in candidates},
-              "chosen": best,
-              "why": f"the stroke model is unsure ({shares}): scored as {best}, the reference "
-                     f"it matches best after time warping"}
+              "swing_side": side or None, "chosen": best,
+              "why": f"the stroke model is unsure ({shares}){swing}: scored as {best}, the "
+                     f"reference it matches best after time warping"}
     return replace(tried[best], class_choice=choice)
 
 

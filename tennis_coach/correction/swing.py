@@ -6,9 +6,10 @@ from the other side towards the hitting side. In the hips' frame (`features.hip_
 towards the right hip, in torso lengths) the hitting wrist's across velocity, averaged over
 `HALF_WINDOW_FRAMES` either side of contact, tells them apart: `forehand` below
 -`MIN_SPEED_TORSO_PER_S`, `backhand` above it, "" between or without 3D landmarks. On the strokes7
-tuning clips (n = 1..20) its sign is right for 95 % of forehands and backhands and 70-80 % of
-slices and volleys (bench: `bench_correction.py fallback`). The class fallback of `correct`
-uses it to drop the likely classes of the other side.
+tuning clips (n = 1..20, 140 strokes) the sign alone is right for 84 % of strokes (95 % of
+forehands and backhands, 70-80 % of slices and volleys); beyond 1.5 torso lengths per s (81 of
+the 140) for 97.5 %, which set the threshold. The class fallback of `correct` uses it to drop the
+likely classes of the other side (`same_side`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from tennis_coach.kinematics import KinematicsConfig
 from tennis_coach.pose.sequence import SkeletonSequence
 
 HALF_WINDOW_FRAMES = 3
-MIN_SPEED_TORSO_PER_S = 1.0
+MIN_SPEED_TORSO_PER_S = 1.5
 # the strokes7 classes by the side their swing crosses from (other classes: unknown)
 SWING_SIDE = {"forehand": "forehand", "f_volley": "forehand", "serve": "forehand",
               "smash": "forehand", "backhand": "backhand", "b_slice": "backhand",
@@ -46,3 +47,15 @@ def swing_side(prepared: SkeletonSequence, contact_frame: float) -> str:
     if not np.isfinite(speed) or abs(speed) < MIN_SPEED_TORSO_PER_S:
         return ""
     return "backhand" if speed > 0 else "forehand"
+
+
+def same_side(candidates: list[str], probabilities: dict[str, float], side: str) -> list[str]:
+    """The likely classes whose swing crosses from `side`, topped up to two with the likeliest
+    other classes of that side; the candidates unchanged when the side is unknown or none of
+    them is of it (the stroke model then outweighs the cue)."""
+    if not side or not any(SWING_SIDE.get(name) == side for name in candidates):
+        return candidates
+    keep = [name for name in candidates if SWING_SIDE.get(name, side) == side]
+    others = sorted((name for name in probabilities if name not in keep
+                     and SWING_SIDE.get(name) == side), key=lambda n: (-probabilities[n], n))
+    return keep + others[:max(0, 2 - len(keep))]
