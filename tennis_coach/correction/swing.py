@@ -4,7 +4,7 @@ A forehand (and a forehand volley, a serve, a smash) swings the hitting hand fro
 towards the other (right to left for a right-hander); a backhand (and a slice, a backhand volley)
 from the other side towards the hitting side. In the hips' frame (`features.hip_frame`: across
 towards the right hip, in torso lengths) the hitting wrist's across velocity, averaged over
-`HALF_WINDOW_FRAMES` either side of contact, tells them apart: `forehand` below
+`HALF_WINDOW_S` either side of contact, tells them apart: `forehand` below
 -`MIN_SPEED_TORSO_PER_S`, `backhand` above it, "" between or without 3D landmarks. On the strokes7
 tuning clips (n = 1..20, 140 strokes) the sign alone is right for 84 % of strokes (95 % of
 forehands and backhands, 70-80 % of slices and volleys); beyond 1.5 torso lengths per s (81 of
@@ -20,7 +20,7 @@ from tennis_coach.features import hip_frame, smoothed_world
 from tennis_coach.kinematics import KinematicsConfig
 from tennis_coach.pose.sequence import SkeletonSequence
 
-HALF_WINDOW_FRAMES = 3
+HALF_WINDOW_S = 0.1  # 3 frames at 30 fps
 MIN_SPEED_TORSO_PER_S = 1.5
 # the strokes7 classes by the side their swing crosses from (other classes: unknown)
 SWING_SIDE = {"forehand": "forehand", "f_volley": "forehand", "serve": "forehand",
@@ -35,8 +35,8 @@ def across_speed(prepared: SkeletonSequence, contact_frame: float) -> float:
     body = hip_frame(smoothed_world(prepared.world_xyz, prepared.fps, KinematicsConfig()))
     across = body[:, prepared.joint_names.index("right_wrist"), 0]
     velocity = np.gradient(across) * prepared.fps
-    centre = int(round(contact_frame))
-    part = velocity[max(centre - HALF_WINDOW_FRAMES, 0):centre + HALF_WINDOW_FRAMES + 1]
+    centre, half = int(round(contact_frame)), max(int(round(HALF_WINDOW_S * prepared.fps)), 1)
+    part = velocity[max(centre - half, 0):centre + half + 1]
     part = part[np.isfinite(part)]
     return float(np.mean(part)) if part.size else float("nan")
 
