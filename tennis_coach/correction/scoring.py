@@ -82,7 +82,7 @@ class Cell:
     mean_deviation: float  # deg, or the duration ratio for timing
     z: float  # signed, in expert spreads
     score: float
-    phase_deviation: float = float("nan")  # deg: offset + the phase's own (NaN: timing)
+    phase_deviation: float | None = None  # deg: offset + the phase's own (None: timing)
 
 
 @dataclass(frozen=True)
@@ -136,13 +136,13 @@ def cells_of(dev: Deviation) -> list[Cell]:
     for raw in raw_cells(dev.local_deg, dev.spread_deg, dev.offset_deg, dev.offset_spread_deg,
                          dev.phases, dev.duration_ratio):
         z = raw.raw_z / dev.cell_scale.get(raw.key, 1.0)
-        seen = float("nan")
+        seen = None
         if raw.channel != "timing":
-            seen = raw.deviation + (0.0 if raw.phase == WHOLE_STROKE
-                                    else float(np.nan_to_num(offsets[raw.channel])))
+            seen = round(raw.deviation + (0.0 if raw.phase == WHOLE_STROKE
+                                          else float(np.nan_to_num(offsets[raw.channel]))), 3)
             z = floored_z(z, stated_deg(raw.deviation, seen))
         cells.append(Cell(raw.channel, raw.phase, round(raw.deviation, 3), round(z, 3),
-                          score_of(abs(z)), round(seen, 3)))
+                          score_of(abs(z)), seen))
     return cells
 
 
