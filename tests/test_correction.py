@@ -278,6 +278,9 @@ def test_shipped_library_has_every_strokes7_class():
                                "serve", "smash"]
     assert all(len(r.sources) == 35 for r in library.references.values())  # n = 1..35
     assert all(r.cell_scale and r.key_ranges for r in library.references.values())
+    assert sorted(library.world) == library.classes  # and the 3D references the scores use
+    assert all(len(r.sources) == 35 and r.cell_scale and r.angle_source == "world"
+               for r in library.world.values())
 
 
 def test_a_fast_swing_is_kept_and_a_spike_or_a_flip_is_left_out():

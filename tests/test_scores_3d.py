@@ -167,8 +167,26 @@ def test_an_offset_and_a_phase_of_one_joint_give_one_line_that_agrees_with_the_s
     assert (worst.channel, worst.phase) == ("elbow", "follow_through")
     (line,) = _elbow_lines(assessment)
     assert line.phase == "whole_stroke" and line.deviation == pytest.approx(70.0)
-    assert "70 deg more bent" in line.message and "12 deg more bent in the follow-through" \
-        in line.message and "straighter" not in line.message
+    assert line.z == worst.z
+    assert "whole stroke: right elbow 70 deg more bent than the target" in line.message
+    assert "straighter" not in line.message
+
+
+def test_a_joint_off_both_ways_is_told_where_it_is_furthest_off():
+    # the THETIS shape: the arm 100 deg higher early, 15 deg lower late; the largest z is a
+    # late phase's own deviation (-85 from an offset of 70), the line the early phase
+    dev = np.zeros((N, C))
+    column = CHANNELS.index("shoulder")
+    dev[:20, column], dev[20:29, column], dev[29:, column] = 100.0, 70.0, -15.0
+    target = np.zeros((N, C))
+    assessment = assess(Deviation(dev, target, target, np.full((N, C), 10.0), dev, PHASES, {},
+                                  {}, np.full(C, 40.0)), "right")
+    worst = max(assessment.cells, key=lambda c: abs(c.z))
+    assert worst.channel == "shoulder" and worst.phase in ("contact", "follow_through")
+    (line,) = [a for a in assessment.advice if a.channel == "shoulder"]
+    assert line.phase == "backswing" and line.deviation == pytest.approx(100.0)
+    assert "backswing: right shoulder 100 deg higher than the target, lower the arm" \
+        in line.message
 
 
 def test_a_phase_line_states_what_the_student_shows_in_that_phase():

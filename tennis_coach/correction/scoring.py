@@ -3,9 +3,10 @@
 Cells (`cells`): per reliable channel, the whole stroke (its offset) and each phase (its local
 deviation, the offset taken out); per timed phase, its timing. Each has one signed z, its raw z
 over the scale the reference measured on its own experts for that cell, so that z reads "in
-units of what professionals do in this cell", and never less than the degrees the advice would
-state over `MAX_DEG_PER_Z` (so a cell whose professionals vary widely still counts a large
-deviation as large: a line of 4 x `MAX_DEG_PER_Z` degrees or more means a score below 75). The
+units of what professionals do in this cell", and never less than the degrees the student shows
+in that cell (`Cell.phase_deviation`) over `MAX_DEG_PER_Z`, so a cell whose professionals vary
+widely still counts a large deviation as large: an advice line of 4 x `MAX_DEG_PER_Z` degrees
+or more means a score below 75. The
 score and the advice both read that z. The offset and the local deviation do not overlap: a knee
 held straight all stroke long is one whole-stroke cell, a knee straight in one phase that
 phase's cell.
@@ -24,14 +25,13 @@ Scores (documented in docs/correction.md):
   the same on the norm of that phase's cells (joints and timing); cell score: on its own |z|.
 All are bounded 0-100, deterministic, and never rise as any deviation grows.
 
-Advice: one line per joint, so a coach never reads two lines about one joint. Each joint's line
-comes from its cell of largest |z|; joints (and timing cells) are ranked by that |z|, and those
-over `ADVICE_MIN_Z` give up to `MAX_ADVICE` sentences with their numbers and the direction to
-correct (bend / straighten, raise / lower, earlier / later). A phase line states the deviation
-from the target in that phase as the student shows it (the whole-stroke offset plus the phase's
-own deviation, `Cell.phase_deviation`); where the offset outweighs the phase's own deviation (the
-phase lies on the other side of the offset, nearer the target), the joint's line is the
-whole-stroke one, with that phase's figure in brackets. Lines under `ADVICE_MIN_DEG` are left out.
+Advice: one line per joint, so a coach never reads two lines about one joint. Joints (and timing
+cells) are ranked by their cell of largest |z|, and those over `ADVICE_MIN_Z` give up to
+`MAX_ADVICE` sentences with their numbers and the direction to correct (bend / straighten,
+raise / lower, earlier / later). A line states what the student shows against the target: when
+the joint is off the same way in every phase, the whole stroke's offset (and the phase where it
+is most, when that is clearly more); else the phase where it is furthest off (the offset plus
+that phase's own deviation, `Cell.phase_deviation`). Lines under `ADVICE_MIN_DEG` are left out.
 """
 
 from __future__ import annotations
@@ -140,24 +140,18 @@ def cells_of(dev: Deviation) -> list[Cell]:
         if raw.channel != "timing":
             seen = round(raw.deviation + (0.0 if raw.phase == WHOLE_STROKE
                                           else float(np.nan_to_num(offsets[raw.channel]))), 3)
-            z = floored_z(z, stated_deg(raw.deviation, seen))
+            z = floored_z(z, seen)
         cells.append(Cell(raw.channel, raw.phase, round(raw.deviation, 3), round(z, 3),
                           score_of(abs(z)), seen))
     return cells
 
 
-def stated_deg(own_deg: float, seen_deg: float) -> float:
-    """The degrees a cell's advice states: what the student shows in the phase (offset + own)
-    when it lies on the side of the cell's own deviation, else the own deviation."""
-    return seen_deg if np.sign(seen_deg) == np.sign(own_deg) else own_deg
-
-
-def floored_z(z: float, stated: float) -> float:
-    """z, raised in size to |stated| / `MAX_DEG_PER_Z` where that is larger (sign kept)."""
-    floor = abs(stated) / MAX_DEG_PER_Z
+def floored_z(z: float, seen_deg: float) -> float:
+    """z, raised in size to |seen_deg| / `MAX_DEG_PER_Z` where that is larger (sign kept)."""
+    floor = abs(seen_deg) / MAX_DEG_PER_Z
     if abs(z) >= floor:
         return z
-    return float(np.copysign(floor, z if z != 0 else stated))
+    return float(np.copysign(floor, z if z != 0 else seen_deg))
 
 
 def assess(dev: Deviation, handedness: str) -> Assessment:
@@ -183,48 +177,57 @@ def grade_of(score: float) -> str:
 
 
 def rank_advice(cells: list[Cell], handedness: str) -> list[Advice]:
-    """One line per joint from its cell of largest |z|, the joints and timing cells ranked by
-    that |z| (the score reads the same z; see the module docstring)."""
-    worst: dict[str, Cell] = {}
+    """One line per joint (and per timing cell), ranked by its cell of largest |z| (the score
+    reads the same z; see the module docstring)."""
+    groups: dict[str, list[Cell]] = {}
     for cell in cells:
         key = cell.channel if cell.channel != "timing" else f"timing@{cell.phase}"
-        if key not in worst or abs(cell.z) > abs(worst[key].z):
-            worst[key] = cell
-    offsets = {c.channel: c.mean_deviation for c in cells if c.phase == WHOLE_STROKE}
+        groups.setdefault(key, []).append(cell)
+    worst = {key: max(group, key=lambda c: abs(c.z)) for key, group in groups.items()}
     advice = []
-    for cell in sorted(worst.values(), key=lambda c: (-abs(c.z), c.channel, c.phase)):
-        if len(advice) == MAX_ADVICE or abs(cell.z) < ADVICE_MIN_Z:
+    for key in sorted(groups, key=lambda k: (-abs(worst[k].z), worst[k].channel,
+                                             worst[k].phase)):
+        if len(advice) == MAX_ADVICE or abs(worst[key].z) < ADVICE_MIN_Z:
             break
-        line = _advice(len(advice) + 1, cell, handedness, offsets.get(cell.channel, 0.0))
+        line = (_timing_advice(len(advice) + 1, worst[key]) if worst[key].channel == "timing"
+                else _angle_advice(len(advice) + 1, groups[key], worst[key].z, handedness))
         if line.kind == "timing" or abs(line.deviation) >= ADVICE_MIN_DEG:
             advice.append(line)
     return advice
 
 
-def _advice(priority: int, cell: Cell, handedness: str, offset_deg: float) -> Advice:
-    phase = PHASE_WORDS[cell.phase]
-    if cell.channel == "timing":
-        longer = cell.mean_deviation > 1
-        how = (f"{abs(cell.mean_deviation - 1):.0%} "
-               + ("longer than the reference: make it quicker" if longer
-                  else "shorter than the reference: take more time over it"))
-        return Advice(priority, "timing", "timing", cell.phase, "timing", cell.mean_deviation,
-                      "x reference duration", cell.z, f"{phase}: lasts {how}")
-    joint = body_side(cell.channel, handedness)
-    deviation, where, aside = cell.mean_deviation, cell.phase, ""
-    if cell.phase != WHOLE_STROKE:
-        if stated_deg(cell.mean_deviation, cell.phase_deviation) == cell.phase_deviation:
-            deviation = cell.phase_deviation
-        else:  # the phase is nearer the target than the rest: the offset is the fault
-            deviation, where = offset_deg, WHOLE_STROKE
-            seen = above_below(cell.channel, cell.phase_deviation)[0]
-            aside = f" ({abs(cell.phase_deviation):.0f} deg {seen} in the {phase})"
-    state, fix = above_below(cell.channel, deviation)
-    joins = ":" if _kind(cell.channel) in ("lean", "tilt") else ","  # their fixes are sentences
+def _timing_advice(priority: int, cell: Cell) -> Advice:
+    longer = cell.mean_deviation > 1
+    how = (f"{abs(cell.mean_deviation - 1):.0%} "
+           + ("longer than the reference: make it quicker" if longer
+              else "shorter than the reference: take more time over it"))
+    return Advice(priority, "timing", "timing", cell.phase, "timing", cell.mean_deviation,
+                  "x reference duration", cell.z, f"{PHASE_WORDS[cell.phase]}: lasts {how}")
+
+
+def _angle_advice(priority: int, cells: list[Cell], z: float, handedness: str) -> Advice:
+    """The line of one joint: its whole-stroke offset when every phase is off the same way,
+    else the phase where the student is furthest from the target."""
+    offset = next((c.mean_deviation for c in cells if c.phase == WHOLE_STROKE), 0.0)
+    phases = [c for c in cells if c.phase != WHOLE_STROKE]
+    most = max(phases, key=lambda c: abs(c.phase_deviation), default=None)
+    same_way = offset != 0 and all(np.sign(c.phase_deviation) == np.sign(offset)
+                                   for c in phases)
+    where, deviation, aside = WHOLE_STROKE, offset, ""
+    if most is not None and not same_way:
+        where, deviation = most.phase, most.phase_deviation
+    elif most is not None and abs(most.phase_deviation) >= abs(offset) + ADVICE_MIN_DEG:
+        where_most = ("at contact" if most.phase == "contact"
+                      else f"in the {PHASE_WORDS[most.phase]}")
+        aside = f" (most {where_most}: {abs(most.phase_deviation):.0f} deg)"
+    channel = cells[0].channel
+    joint = body_side(channel, handedness)
+    state, fix = above_below(channel, deviation)
+    joins = ":" if _kind(channel) in ("lean", "tilt") else ","  # their fixes are sentences
     message = (f"{PHASE_WORDS[where]}: {joint} {abs(deviation):.0f} deg {state} than the "
                f"target{aside}{joins} {fix}")
-    return Advice(priority, joint, cell.channel, where, "angle", round(deviation, 3), "deg",
-                  cell.z, message)
+    return Advice(priority, joint, channel, where, "angle", round(deviation, 3), "deg", z,
+                  message)
 
 
 def above_below(channel: str, deviation: float) -> tuple[str, str]:
