@@ -3,6 +3,7 @@
     python bench/bench_correction.py experts     # strokes7 professionals: tuning folds, hold-out
     python bench/bench_correction.py spreads     # deviations per joint: pooled 2D, same view, 3D
     python bench/bench_correction.py faults      # faults of 10-50 deg: smallest detected per joint
+    python bench/bench_correction.py fallback    # class fallback: nearest reference, swing side
     python bench/bench_correction.py amateurs    # THETIS clips vs hold-out experts; Kinect AUC
     python bench/bench_correction.py invariance  # mirrored clip, two runs identical
     python bench/bench_correction.py speed       # analyze vs pose on a 2 s clip; one correction
@@ -524,9 +525,56 @@ def run_invariance() -> dict:
     return out
 
 
+def run_fallback() -> dict:
+    """Tuning folds: is a stroke's own class the reference it matches best (the class fallback's
+    distance), 3D against 2D angles, and with the likely classes cut to its swing side."""
+    from dataclasses import replace
+
+    from tennis_coach.correction.correct import _match_distance
+    from tennis_coach.correction.swing import MIN_SPEED_TORSO_PER_S, SWING_SIDE, across_speed
+
+    labels, groups, skeletons, paths = strokes7()
+    libraries = held_out_libraries(labels, groups, [reference_window(s, p) if g >= 0 else {}
+                                                    for s, p, g in zip(skeletons, paths, groups)],
+                                   blocks={g for g in groups if g >= 0})
+    rows = []
+    for label, group, skeleton in zip(labels, groups, skeletons):
+        if group < 0:
+            continue
+        prepared, side, stroke, _ = prepare(skeleton)
+        row = {"label": label, "speed": across_speed(prepared, stroke.contact)}
+        for name, library in (("3d", libraries[group]), ("2d", replace(libraries[group], world={}))):
+            row[name] = {c: _match_distance(correct_stroke(prepared, stroke, c, side, library))
+                         for c in library.classes}
+        rows.append(row)
+    out = {}
+    for name, cut in (("3d", False), ("2d", False), ("3d", True)):
+        top, pairs = [], []
+        for r in rows:
+            fast = abs(r["speed"]) >= MIN_SPEED_TORSO_PER_S if np.isfinite(r["speed"]) else False
+            swing = ("backhand" if r["speed"] > 0 else "forehand") if cut and fast else ""
+            keep = [c for c in r[name] if not swing or SWING_SIDE.get(c, swing) == swing]
+            top.append(min(keep or list(r[name]), key=r[name].get) == r["label"])
+            for c in r[name]:
+                if c != r["label"]:
+                    pair = [x for x in (r["label"], c) if x in keep] or [r["label"], c]
+                    pairs.append(min(pair, key=r[name].get) == r["label"])
+        key = name + ("_swing_side" if cut else "")
+        out[key] = {"nearest_is_true": round(float(np.mean(top)), 3),
+                    "true_beats_wrong": round(float(np.mean(pairs)), 3)}
+        print(f"  {key}: nearest reference is the true class in {np.mean(top):.1%}; the true "
+              f"class beats a wrong one in {np.mean(pairs):.1%} of pairs ({len(rows)} strokes)")
+    fast = [r for r in rows if np.isfinite(r["speed"]) and abs(r["speed"]) >= MIN_SPEED_TORSO_PER_S]
+    right = [SWING_SIDE[r["label"]] == ("backhand" if r["speed"] > 0 else "forehand") for r in fast]
+    out["swing_side"] = {"strokes_over_threshold": len(fast), "right": round(float(np.mean(right)), 3)}
+    print(f"  swing side over {MIN_SPEED_TORSO_PER_S} torso/s: {len(fast)} strokes, right in "
+          f"{np.mean(right):.1%}")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["experts", "spreads", "faults", "amateurs",
+    parser.add_argument("what", choices=["experts", "spreads", "faults", "fallback", "amateurs",
                                          "invariance", "speed"])
     parser.add_argument("--set", default=None, choices=["hold-out", "tuning"],
                         help="faults: the strokes7 hold-out n=21..35 (default) or the tuning "
@@ -538,6 +586,7 @@ def main() -> None:
         sys.exit(f"needs the real data in {DATA}")
     runs = {"experts": lambda: run_experts(args.set or "both"), "spreads": run_spreads,
             "faults": lambda: run_faults(args.set or "hold-out", args.workers),
+            "fallback": run_fallback,
             "amateurs": run_amateurs, "invariance": run_invariance, "speed": run_speed}
     result = runs[args.what]()
     RESULTS.mkdir(parents=True, exist_ok=True)
