@@ -475,8 +475,10 @@ def run_speed() -> dict:
                 subprocess.run([exe, *args], check=True, capture_output=True)
                 times[name].append(time.perf_counter() - start)
     labels, groups, skeletons, paths = strokes7()
-    library = build_library({l: [reference_window(s, p) for ll, s, p in zip(labels, skeletons, paths)
-                                 if ll == l] for l in set(labels)})
+    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
+    by_source = {name: {label: [w[name] for w, ll in zip(windows, labels) if ll == label]
+                        for label in set(labels)} for name in ("image", "world")}
+    library = build_library(by_source["image"], world_windows=by_source["world"])
     prepared, side, stroke, _ = prepare(skeletons[0])
     correct_stroke(prepared, stroke, labels[0], side, library)  # warm-up
     one = []

@@ -69,6 +69,7 @@ def correct_stroke(prepared: SkeletonSequence, stroke: Stroke, label: str, hande
     if len(candidates) < 2:
         return _correct_as(prepared, stroke, label, handedness, library, config,
                            reference_name, angles)
+    angles = angles or StrokeAngles.from_skeleton(prepared, handedness)  # once for every try
     side = swing_side(prepared, stroke.contact)
     likely = candidates
     candidates = same_side(candidates, {k: v for k, v in probabilities.items()
