@@ -474,11 +474,10 @@ def run_speed() -> dict:
                 start = time.perf_counter()
                 subprocess.run([exe, *args], check=True, capture_output=True)
                 times[name].append(time.perf_counter() - start)
+    from tennis_coach.correction.reference import load_library
+
     labels, groups, skeletons, paths = strokes7()
-    windows = [reference_window(s, p) for s, p in zip(skeletons, paths)]
-    by_source = {name: {label: [w[name] for w, ll in zip(windows, labels) if ll == label]
-                        for label in set(labels)} for name in ("image", "world")}
-    library = build_library(by_source["image"], world_windows=by_source["world"])
+    library = load_library()  # the shipped one: every strokes7 clip, 2D and 3D
     prepared, side, stroke, _ = prepare(skeletons[0])
     correct_stroke(prepared, stroke, labels[0], side, library)  # warm-up
     one = []
