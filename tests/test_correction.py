@@ -13,7 +13,7 @@ from tennis_coach.correction.chains import CHANNELS, StrokeAngles, body_side
 from tennis_coach.correction.compare import Deviation
 from tennis_coach.correction.correct import correct_stroke
 from tennis_coach.correction.reference import build_library, ReferenceLibrary, StrokeWindow
-from tennis_coach.correction.time_grid import align, CONTACT_INDEX, GRID_S
+from tennis_coach.correction.warping import align, CONTACT_INDEX, GRID_S
 from tennis_coach.correction.scoring import assess
 from tennis_coach.correction.target import CorrectionConfig, reachable_targets
 from tennis_coach.errors import InputError
@@ -169,9 +169,9 @@ def synthetic_library(n: int = 5) -> ReferenceLibrary:
 
 
 def _window(skeleton: SkeletonSequence) -> StrokeWindow:
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    return expert_window(skeleton, "", "right")
+    return expert_windows(skeleton, "", "right")["image"]
 
 
 def test_a_stroke_scores_lower_with_straight_knees():
@@ -278,6 +278,9 @@ def test_shipped_library_has_every_strokes7_class():
                                "serve", "smash"]
     assert all(len(r.sources) == 35 for r in library.references.values())  # n = 1..35
     assert all(r.cell_scale and r.key_ranges for r in library.references.values())
+    assert sorted(library.world) == library.classes  # and the 3D references the scores use
+    assert all(len(r.sources) == 35 and r.cell_scale and r.angle_source == "world"
+               for r in library.world.values())
 
 
 def test_a_fast_swing_is_kept_and_a_spike_or_a_flip_is_left_out():

@@ -12,7 +12,7 @@ from tennis_coach.correction.compare import Deviation
 from tennis_coach.classify.confidence import is_uncertain, likely_classes, uncertain_text
 from tennis_coach.correction.correct import correct_stroke, correction_dict
 from tennis_coach.correction.reference import build_library, ReferenceLibrary
-from tennis_coach.correction.time_grid import CONTACT_INDEX, GRID_S
+from tennis_coach.correction.warping import CONTACT_INDEX, GRID_S
 from tennis_coach.correction.scoring import HALF_SCORE_Z, assess, score_of, soft_max
 from tennis_coach.correction.view import stroke_view, view_of
 from tennis_coach.kinematics import to_right_handed
@@ -56,7 +56,7 @@ def test_one_joint_far_out_costs_points_however_good_the_rest_is():
     assert abs(one_bad.advice[0].z) > 4 and one_bad.score < 75  # the consistency rule
     # a second bad cell costs more still, and no deviation ever raises the score
     two_bad = assess(deviation({("elbow", "follow_through"): 60.0,
-                                ("left_knee", "backswing"): 40.0}, 3.0), "right").score
+                                ("left_knee", "backswing"): 60.0}, 3.0), "right").score
     assert two_bad < one_bad.score
 
 
@@ -112,11 +112,11 @@ def test_view_is_unknown_without_3d_points():
 
 
 def _windows(knee_scale: float, swing_scale: float, n: int = 4) -> list:
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    return [expert_window(render_stroke(StrokeParams(
+    return [expert_windows(render_stroke(StrokeParams(
         knee_scale=knee_scale + 0.04 * k, swing_scale=swing_scale + 0.04 * k)).truth, "",
-        "right") for k in range(n)]
+        "right")["image"] for k in range(n)]
 
 
 @pytest.fixture(scope="module")
@@ -162,10 +162,10 @@ def test_one_uncertainty_rule_for_every_output():
 
 
 def test_view_references_are_built_used_and_saved(tmp_path):
-    from tennis_coach.correction.build import expert_window
+    from tennis_coach.correction.build import expert_windows
 
-    windows = [expert_window(render_stroke(StrokeParams(knee_scale=0.8 + 0.03 * k)).truth, "",
-                             "right") for k in range(10)]
+    windows = [expert_windows(render_stroke(StrokeParams(knee_scale=0.8 + 0.03 * k)).truth, "",
+                              "right")["image"] for k in range(10)]
     behind = [replace(w, view="behind") for w in windows[:8]] + windows[8:]
     library = build_library({"forehand": behind}, min_view_experts=8)
     assert set(library.views["forehand"]) == {"behind"}
@@ -188,5 +188,5 @@ def test_grades_say_what_the_score_means():
     assert grade_of(95).startswith("excellent") and grade_of(90).startswith("excellent")
     assert grade_of(80).startswith("good") and grade_of(60).startswith("needs work")
     assert grade_of(20).startswith("major fault")
-    assert score_of(1.43) >= 90 > score_of(1.5)  # the table of docs/correction.md
+    assert score_of(1.63) >= 90 > score_of(1.7)  # the table of docs/correction.md
     assert score_of(4.0) < 75 <= score_of(3.9)

@@ -10,6 +10,7 @@ this environment's setuptools (no isolated build environment to download)."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -19,6 +20,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.install, pytest.mark.timeout(300)]
+# what the wheel is not built from (the rest of the checkout is copied to build it)
+NOT_BUILT = (".git", ".venv", ".ci-venv", ".cache", "build", "bench", "tests", "notebooks", "docs",
+             "out", "demo_out", "__pycache__", "*.egg-info")
 
 
 def run(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -29,7 +33,9 @@ def run(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProce
 
 
 def test_wheel_in_a_fresh_venv_analyzes_from_another_folder(tmp_path):
-    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", ROOT,
+    source = tmp_path / "source"  # a copy: setuptools builds in the tree (`build/`), not here
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*NOT_BUILT))
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", source,
         "-w", tmp_path / "dist")
     (wheel,) = (tmp_path / "dist").glob("tennis_coach-*.whl")
     run(sys.executable, "-m", "venv", "--without-pip", tmp_path / "venv")

@@ -1,11 +1,18 @@
-"""The references' time grid around contact, and dynamic time warping of a stroke onto a
-template on it (`align`, `warp`, `inverse`), before and after contact separately so that contact
-stays on contact."""
+"""The stroke window's time grid and the alignment of a stroke to a template on it.
+
+A stroke window is the stroke's channels resampled on `GRID_S`: `BEFORE_S` before to `AFTER_S`
+after contact, at `RATE_HZ` (normalised time `TIME_NORM`: -1 start, 0 contact, 1 end). `align`
+warps a series onto a template by dynamic time warping (dtaidistance), before and after contact
+separately so that contact stays on contact; `warp` and `inverse` read values through a mapping;
+`phase_spans` turns phase start times into grid samples.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+
+from tennis_coach.segment import PHASES
 
 RATE_HZ = 30.0
 BEFORE_S = 1.0
@@ -14,6 +21,32 @@ GRID_S = np.arange(-round(BEFORE_S * RATE_HZ), round(AFTER_S * RATE_HZ) + 1) / R
 CONTACT_INDEX = int(np.flatnonzero(GRID_S == 0)[0])
 TIME_NORM = np.where(GRID_S < 0, GRID_S / BEFORE_S, GRID_S / AFTER_S)  # -1 start, 0 contact, 1 end
 DTW_BAND = 6  # samples (0.2 s): how far warping may move a sample
+CONTACT_HALF_WIDTH = 1  # samples either side of contact that make the `contact` phase
+
+
+def phase_spans(starts_s: dict[str, float]) -> dict[str, tuple[int, int]]:
+    """[start, stop) grid samples of each phase from phase start times (s from contact).
+
+    The `contact` phase is the contact sample and `CONTACT_HALF_WIDTH` either side; phases
+    outside the grid, or squeezed to nothing, are left out.
+    """
+    n = len(GRID_S)
+    c, w = CONTACT_INDEX, CONTACT_HALF_WIDTH
+    index = {name: int(np.clip(round(CONTACT_INDEX + s * RATE_HZ), 0, n))
+             for name, s in starts_s.items()}
+    bounds = {"ready": (index.get("ready", 0), index.get("backswing", 0)),
+              "backswing": (index.get("backswing", 0), index.get("forward_swing", c - w)),
+              "forward_swing": (index.get("forward_swing", c - w), c - w),
+              "contact": (c - w, c + w + 1), "follow_through": (c + w + 1, n)}
+    spans = {}
+    for name in PHASES:
+        start, stop = bounds[name]
+        start, stop = max(0, start), min(n, stop)
+        if name == "backswing":
+            stop = min(stop, c - w)
+        if stop - start >= 1:
+            spans[name] = (start, stop)
+    return spans
 
 
 def align(template_deg: np.ndarray, series_deg: np.ndarray, scale_deg: np.ndarray,
@@ -61,6 +94,7 @@ def inverse(mapping: np.ndarray) -> np.ndarray:
     return np.interp(np.arange(n), strictly, np.arange(n, dtype=float))
 
 
+
 def fill_unknown(values: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Unknown samples interpolated along time; a channel with no sample takes the fallback."""
     out = values.copy()
@@ -72,6 +106,7 @@ def fill_unknown(values: np.ndarray, fallback: np.ndarray) -> np.ndarray:
         else:
             out[:, c] = np.nan_to_num(fallback[:, c], nan=0.0)
     return np.nan_to_num(out, nan=0.0)
+
 
 
 def interp_valid(positions: np.ndarray, frames: np.ndarray, values: np.ndarray) -> np.ndarray:
