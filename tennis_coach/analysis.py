@@ -173,7 +173,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
     wrist-speed peak).
     """
-    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time
+    from tennis_coach.pipeline import (KEYPOINT_SUFFIXES, PoseOptions, at_real_time,
+                                       release_chunks)
     from tennis_coach.slow_motion import check_measurable_input, factor_from_balls
 
     options = pose_options or PoseOptions()
@@ -212,6 +213,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     if too_short:  # the stages below need more frames: no stroke to look for
         warn(path, too_short)
+        release_chunks(path, options)
         return AnalysisResult(
             str(path), skeleton.fps, decoded_frames, options.slow_motion,
             to_right_handed(cleaned, handedness)[1],
@@ -234,6 +236,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             prepared, stroke, stroke_class or result.label, side, library, correction,
             reference_name, angles, None if stroke_class else result.probabilities))
             for result, stroke in zip(results, strokes)]
+    release_chunks(path, options)  # the run is complete: a long clip's chunks go
     return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
                           reference_name, correction.mode if correction else "",
@@ -315,14 +318,18 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
     if _can_fork(path):
         context = multiprocessing.get_context("fork")
         receiver, sender = context.Pipe(duplex=False)
+        # not daemonic: a long clip's pose starts its worker processes there (`pose.chunked`)
         child = context.Process(target=_pose_in_child, args=(sender, path, options, progress),
-                                daemon=True)
+                                daemon=False)
         child.start()
         sender.close()
         try:
             models = _load_models(model, correcting, helpers)
             balls = _find_balls(path, options) if measure_ball else None
             status, value = receiver.recv()
+        except BaseException:  # the pose is not needed any more: stop it (and its workers)
+            child.terminate()
+            raise
         finally:
             receiver.close()
             child.join()

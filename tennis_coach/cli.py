@@ -46,6 +46,16 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
 
 
+def _add_chunk_options(parser: argparse.ArgumentParser) -> None:
+    """--workers and --keep-cache: how a long clip's pose runs in chunks."""
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes for a long clip's pose, run in chunks "
+                             "(default: one per core)")
+    parser.add_argument("--keep-cache", action="store_true",
+                        help="keep a long clip's finished chunks after the run (default: "
+                             "removed when it completes; a killed run resumes from them)")
+
+
 def _factor_or_auto(text: str) -> float | str:
     """--slow-motion's value: "auto" or a number (checked with the other pose options)."""
     if text == "auto":
@@ -111,6 +121,7 @@ def _build_parser() -> argparse.ArgumentParser:
     pose.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")
     pose.add_argument("-o", "--outdir", type=Path, required=True, help="output folder")
     _add_pose_options(pose)
+    _add_chunk_options(pose)
 
     sim = sub.add_parser("simulate", help="reproduce the paper's tracking-model figures")
     sim.add_argument("--figure", choices=["2", "3", "4", "8", "9", "10", "all"], default="all",
@@ -169,6 +180,7 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="also write <clip>.report.html (self-contained, opens offline)")
     analyze.add_argument("--video", action="store_true",
                          help="also write <clip>.annotated.mp4 with the target posture drawn")
+    _add_chunk_options(analyze)
 
     evaluate = sub.add_parser(
         "evaluate", help="every clip of a class: Table 1, Table 2, class report (on Dask)")

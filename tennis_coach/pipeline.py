@@ -24,6 +24,8 @@ from tennis_coach import kinematics
 from tennis_coach.config import build, load_toml, override
 from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
+from tennis_coach.pose.chunked import effective_workers, run_chunks
+from tennis_coach.pose.chunks import Chunk, ChunkCache, ChunkOptions, RawPose, plan_chunks
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.video import iter_frames, prefetch, probe
@@ -55,25 +57,33 @@ class PoseOptions:
     end_frame: int | None = None
     foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
     kinematics: kinematics.KinematicsConfig = field(default_factory=kinematics.KinematicsConfig)
+    chunks: ChunkOptions = field(default_factory=ChunkOptions)  # a long clip's chunks
 
     @classmethod
     def from_config(cls, path: Path | None = None, *, cutoff_hz: float | None = None,
+                    workers: int | None = None, keep_cache: bool | None = None,
                     **changes: Any) -> "PoseOptions":
         """Packaged defaults, then the TOML file at `path`, then the given non-None options.
 
         Values from the file are checked naming the file, options naming the option
-        (`--cutoff-hz`, `--slow-motion`, `--start`, `--end`); InputError on the first problem.
+        (`--cutoff-hz`, `--slow-motion`, `--start`, `--end`, `--workers`); InputError on the
+        first problem.
         """
         config = load_toml(path)
         options = override(
             build(cls, config["pose"]), foreground=build(ForegroundConfig, config["foreground"]),
-            kinematics=build(kinematics.KinematicsConfig, config["kinematics"]))
+            kinematics=build(kinematics.KinematicsConfig, config["kinematics"]),
+            chunks=build(ChunkOptions, config["chunks"]))
         _check_values(options, path)
         given = {k: v for k, v in changes.items() if v is not None}
         options = override(options, **given)
         if cutoff_hz is not None:
             options = replace(options, kinematics=replace(options.kinematics, cutoff_hz=cutoff_hz))
             given["cutoff_hz"] = cutoff_hz
+        chunking = {k: v for k, v in (("workers", workers), ("keep_cache", keep_cache))
+                    if v is not None}
+        options = replace(options, chunks=replace(options.chunks, **chunking))
+        given.update(chunking)
         _check_values(options, None, given)
         return options
 
@@ -96,13 +106,16 @@ OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
     "hampel_window": ("", lambda v: v >= 1, ">= 1"),
     "max_gap_frames": ("", lambda v: v >= 0, ">= 0"),
     "filter_order": ("", lambda v: 1 <= v <= 8, "in [1, 8]"),
+    "workers": ("--workers", lambda v: v is None or v >= 1, "at least 1"),
+    "chunk_frames": ("", lambda v: v >= 1, ">= 1"),
+    "overlap_frames": ("", lambda v: v >= 0, ">= 0"),
 }
 
 
 def _check_values(options: PoseOptions, path: Path | None,
                   given: dict[str, Any] | None = None) -> None:
     """InputError naming the file (`given` None) or the option of the first bad value."""
-    values = {**asdict(options.kinematics), **asdict(options)}
+    values = {**asdict(options.chunks), **asdict(options.kinematics), **asdict(options)}
     for name, (option, test, must_be) in OPTION_CHECKS.items():
         if given is None and not test(values[name]):
             raise InputError(path, f"{name} must be {must_be}, got {values[name]!r}")
@@ -205,13 +218,47 @@ def warm_imports(modules: tuple[str, ...] = ("scipy.signal",)) -> threading.Thre
 
 def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                      progress: bool = False) -> PoseRun:
-    """Run foreground extraction and BlazePose over a clip; InputError if no person is found."""
-    warm_imports()
+    """Run foreground extraction and BlazePose over a clip; InputError if no person is found.
+
+    A clip longer than a chunk (`options.chunks`) runs in chunks on worker processes
+    (`tennis_coach.pose.chunked`); a shorter one in this process, as one run."""
     info = probe(path)
     check_cutoff(options, info.fps * options.slow_motion, path)
     if info.n_frames and options.start_frame >= info.n_frames:
         raise InputError(path, f"--start {options.start_frame} is past the clip's last frame "
                                f"({info.n_frames - 1})")
+    chunks, workers = chunk_plan(info, options)
+    if len(chunks) > 1:  # before any thread starts: the workers are forked
+        raw = run_chunks(path, info, options, chunks, workers, read_raw_pose, progress,
+                         FRAME_LISTENERS)
+        return pose_run(raw, info, path)
+    warm_imports()
+    return pose_run(read_raw_pose(path, info, options, progress), info, path)
+
+
+def chunk_plan(info: Any, options: PoseOptions) -> tuple[list[Chunk], int]:
+    """The chunks of the frames `options` selects (one for a short clip, none for a clip whose
+    length the header does not give), and the worker processes to run them on."""
+    workers = effective_workers(options.chunks.workers)
+    if not info.n_frames:
+        return [], workers
+    end = min(options.end_frame or info.n_frames, info.n_frames)
+    return plan_chunks(options.start_frame, end, options.chunks, workers), workers
+
+
+def release_chunks(path: str | Path, options: PoseOptions) -> None:
+    """Remove a long clip's finished chunks from the cache once the command that needed them
+    is complete (unless `chunks.keep_cache`)."""
+    if options.chunks.keep_cache or Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
+        return
+    if len(chunk_plan(probe(path), options)[0]) > 1:
+        ChunkCache(options.chunks.cache_root(), path, options).remove()
+
+
+def read_raw_pose(path: str | Path, info: Any, options: PoseOptions, progress: bool = False,
+                  listeners: list[Callable[[int, int | None], None]] | None = None) -> RawPose:
+    """Foreground and BlazePose over frames [start_frame, end_frame) of a clip, with a fresh
+    pose model (`pose_model`); `listeners` (default `FRAME_LISTENERS`) hear each frame read."""
     frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
                                   options.max_side_px))
     first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
@@ -258,20 +305,26 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
             times.append(frame.time_s)
             indices.append(frame.index)
             bar.update(1)
-            for listener in FRAME_LISTENERS:
+            for listener in FRAME_LISTENERS if listeners is None else listeners:
                 listener(n + 1, total)
     bar.close()
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
-    world_xyz = np.array(world)
-    skeleton, vfr = _to_sequence(raw, np.array(times), np.array(indices), info, str(path),
+    boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
+    return RawPose(raw, np.array(world), np.array(times), np.array(indices), boxes_px,
+                   np.array(used_crop), np.array(fg_ms), elapsed)
+
+
+def pose_run(raw: RawPose, info: Any, path: str | Path) -> PoseRun:
+    """The `PoseRun` of a clip's raw pose; InputError if no person is found in any frame."""
+    world_xyz = raw.world_xyz
+    skeleton, vfr = _to_sequence(raw.landmarks, raw.times_s, raw.frame_index, info, str(path),
                                  world_xyz if np.isfinite(world_xyz).any() else None)
     if not skeleton.detected().any():
         raise InputError(path, "no person detected in any frame")
-    boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
-    return PoseRun(skeleton, boxes_px, np.array(used_crop), np.array(fg_ms), len(raw),
-                   elapsed, vfr)
+    return PoseRun(skeleton, raw.boxes_px, raw.used_crop, raw.foreground_ms,
+                   len(raw.landmarks), raw.elapsed_s, vfr)
 
 
 def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],

@@ -15,7 +15,8 @@ from tennis_coach.errors import InputError, warn
 from tennis_coach.files import OutputSet, check_output_dir, output_stem, write_atomic
 from tennis_coach.pipeline import (ALREADY_CLEANED, KEYPOINT_SUFFIXES, PoseOptions, PoseResult,
                                    PoseRun, angles_from_skeleton, at_real_time,
-                                   detection_warning, load_skeleton, short_clip_warning)
+                                   detection_warning, load_skeleton, release_chunks,
+                                   short_clip_warning)
 
 # What `pose` writes for a clip `<stem>.mp4`: output key -> file name suffix.
 POSE_OUTPUTS = {
@@ -34,6 +35,7 @@ def run(args: argparse.Namespace) -> None:
         handedness=args.handedness,
         slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
         use_crop=False if args.no_crop else None,
+        workers=args.workers, keep_cache=args.keep_cache or None,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")
@@ -78,6 +80,7 @@ def run_pose_command(clip: Path, outdir: Path, options: PoseOptions, write_video
             summary["slow_motion_estimate"] = estimate.to_dict()
         name = f"{stem}.summary.json"
         write_atomic(outputs.path(name), json.dumps(summary, indent=2))
+    release_chunks(clip, options)  # the run is complete: a long clip's chunks go
     if summary["warning"]:
         warn(clip, summary["warning"])
     _print_summary(summary)

@@ -101,7 +101,9 @@ def _analyze(task: ClipTask) -> Any:
     from tennis_coach.pipeline import PoseOptions
 
     options = task.options
-    pose_options = PoseOptions.from_config(options.config, handedness=task.handedness)
+    # workers=1: a long clip's chunks one after the other, on this worker's core only
+    pose_options = PoseOptions.from_config(options.config, handedness=task.handedness,
+                                           workers=1)
     correction = load_correction_config(
         options.config, mode=options.mode,
         body_mass_kg=task.body_mass_kg if task.body_mass_kg is not None else options.body_mass_kg,

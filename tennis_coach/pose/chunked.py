@@ -1,0 +1,186 @@
+"""A long clip's chunks (`pose.chunks`) on every core: worker processes, one progress bar.
+
+`run_chunks` computes the chunks still missing from the cache (`ChunkCache`) with `read` (the
+pipeline's `read_raw_pose`) on `workers` forked processes (spawned beside other threads); with
+one worker, or inside a daemonic process such as a batch worker (which may not start processes
+and has one core of its own), in this process one after the other. It shows one bar over the
+whole clip and returns the stitched `RawPose` of every chunk.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from tennis_coach.pose.chunks import Chunk, ChunkCache, RawPose, stitch
+
+REPORT_EVERY_FRAMES = 10  # a worker reports its progress every this many frames
+POLL_S = 0.5
+# read(path, info, options, progress, listeners) -> RawPose of options' frame range
+Reader = Callable[..., RawPose]
+Listener = Callable[[int, "int | None"], None]
+
+
+def effective_workers(workers: int | None) -> int:
+    """The processes a clip's chunks run on: one inside a daemonic process (it may not start
+    processes), else `workers` or one per core."""
+    if multiprocessing.current_process().daemon:
+        return 1
+    return max(1, workers or os.cpu_count() or 1)
+
+
+def run_chunks(path: str | Path, info: Any, options: Any, chunks: list[Chunk], workers: int,
+               read: Reader, progress: bool = False,
+               listeners: list[Listener] | None = None) -> RawPose:
+    """The stitched raw pose of the clip's chunks: those in the cache, the others computed."""
+    started = time.perf_counter()
+    cache = ChunkCache(options.chunks.cache_root(), path, options)
+    cache.open()
+    missing = [chunk for chunk in chunks if cache.load(chunk) is None]
+    tracker = _Progress(chunks, missing, progress, Path(path).name, listeners or [])
+    try:
+        if workers > 1 and len(missing) > 1:
+            _run_on_workers((path, info, options, cache, read), missing, tracker, workers)
+        else:
+            _run_here((path, info, options, cache, read), missing, tracker)
+    finally:
+        tracker.close()
+    parts = [cache.load(chunk) for chunk in chunks]
+    if any(part is None for part in parts):
+        raise RuntimeError(f"a finished chunk of {path} is gone from {cache.folder}")
+    return replace(stitch(parts, chunks), elapsed_s=time.perf_counter() - started)
+
+
+def _compute(job: tuple, chunk: Chunk, listener: Listener) -> None:
+    """Read one chunk (its warm-up, then its own frames) and store it in the cache."""
+    path, info, options, cache, read = job
+    chunk_options = replace(options, start_frame=chunk.read_from, end_frame=chunk.end)
+    cache.save(chunk, read(path, info, chunk_options, False, [listener]))
+
+
+def _run_here(job: tuple, missing: list[Chunk], tracker: "_Progress") -> None:
+    """The missing chunks in this process, one after the other."""
+    for chunk in missing:
+        _compute(job, chunk, lambda n, _total, c=chunk: tracker.frames(c.index, n))
+        tracker.done(chunk.index)
+
+
+def _run_on_workers(job: tuple, missing: list[Chunk], tracker: "_Progress",
+                    workers: int) -> None:
+    """The missing chunks on `workers` processes; the first worker's error is raised here."""
+    context = multiprocessing.get_context(
+        "fork" if threading.active_count() == 1 else "spawn")  # no fork beside other threads
+    tasks, events = context.Queue(), context.Queue()
+    processes = [context.Process(target=_worker, args=(tasks, events, job, os.getpid()),
+                                 daemon=True, name=f"tennis_coach-pose-{k}")
+                 for k in range(min(workers, len(missing)))]
+    for chunk in missing:
+        tasks.put(chunk)
+    for process in processes:
+        tasks.put(None)
+        process.start()
+    try:
+        _collect(events, processes, {chunk.index for chunk in missing}, tracker)
+    finally:
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+            process.join()
+
+
+def _collect(events: Any, processes: list[Any], pending: set[int], tracker: "_Progress") -> None:
+    """Follow the workers' events until every pending chunk is done."""
+    while pending:
+        try:
+            kind, index, value = events.get(timeout=POLL_S)
+        except queue.Empty:
+            stopped = [p.exitcode for p in processes if p.exitcode not in (None, 0)]
+            if stopped:
+                raise RuntimeError(f"a pose worker stopped (exit code {stopped[0]})") from None
+            continue
+        if kind == "error":
+            raise value
+        if kind == "frames":
+            tracker.frames(index, value)
+        else:
+            tracker.done(index)
+            pending.discard(index)
+
+
+def _worker(tasks: Any, events: Any, job: tuple, parent_pid: int) -> None:
+    """A worker process: chunks from `tasks` until None, each stored in the cache."""
+    import cv2
+
+    cv2.setNumThreads(1)  # one core per worker: OpenCV's own threads would fight over them
+    while (chunk := tasks.get()) is not None:
+        try:
+            _compute(job, chunk, _reporter(events, chunk, parent_pid))
+        except BaseException as error:  # handed to the parent, which raises it
+            events.put(("error", chunk.index, _picklable(error)))
+            return
+        events.put(("done", chunk.index, None))
+
+
+def _reporter(events: Any, chunk: Chunk, parent_pid: int) -> Listener:
+    """A worker's frame listener: progress to the parent; exit when the parent is gone."""
+    def report(n_read: int, total: int | None) -> None:
+        if os.getppid() != parent_pid:  # the parent was killed: nobody waits for this chunk
+            os._exit(1)
+        if n_read % REPORT_EVERY_FRAMES == 0 or n_read == total:
+            events.put(("frames", chunk.index, n_read))
+    return report
+
+
+def _picklable(error: BaseException) -> BaseException:
+    """`error` if it crosses a process boundary, else a RuntimeError with its text."""
+    try:
+        pickle.loads(pickle.dumps(error))
+        return error
+    except Exception:
+        return RuntimeError(f"{type(error).__name__}: {error}")
+
+
+class _Progress:
+    """One bar over the whole clip: the chunks' own frames done, all workers together, with
+    the rate and the time left; `listeners` (the web app's bars) hear the same counts."""
+
+    def __init__(self, chunks: list[Chunk], missing: list[Chunk], enabled: bool, name: str,
+                 listeners: list[Listener]):
+        from tqdm import tqdm
+
+        self.chunks = {chunk.index: chunk for chunk in chunks}
+        self.read = {chunk.index: 0 for chunk in missing}
+        self.total = sum(chunk.end - chunk.start for chunk in chunks)
+        self.n_done = self.total - sum(chunk.end - chunk.start for chunk in missing)
+        self.listeners = listeners
+        # disable=None: a bar on a terminal, none in logs or CI (as the one-process bar)
+        self.bar = tqdm(total=self.total, initial=self.n_done, unit="frame", desc=name,
+                        disable=None if enabled else True, leave=False)
+
+    def frames(self, index: int, n_read: int) -> None:
+        """Chunk `index` has read `n_read` frames (its warm-up first)."""
+        chunk = self.chunks[index]
+        size = chunk.end - chunk.start
+        before = min(max(0, self.read[index] - chunk.warmup_frames), size)
+        self.read[index] = max(self.read[index], n_read)
+        own = min(max(0, self.read[index] - chunk.warmup_frames), size)
+        if own > before:
+            self.n_done += own - before
+            self.bar.update(own - before)
+            for listener in self.listeners:
+                listener(self.n_done, self.total)
+
+    def done(self, index: int) -> None:
+        chunk = self.chunks[index]
+        self.frames(index, chunk.end - chunk.read_from)
+
+    def close(self) -> None:
+        self.bar.close()

@@ -1,0 +1,180 @@
+"""A long clip's pose in chunks: the plan, the raw pose of a frame range, stitching, the cache.
+
+A clip longer than `ChunkOptions.chunk_frames` is split by frame range into chunks of equal
+length, as many as a multiple of the workers so that each worker gets the same share. Each chunk
+but the first also reads the `overlap_frames` before its own range, so that the crop, the
+background model and BlazePose's tracking have settled when its own frames begin; those
+warm-up frames are dropped when the chunks are stitched, where the earlier chunk (which has
+followed the player since its own start) wins. Every frame is then taken from exactly one chunk:
+none is duplicated or dropped.
+
+Finished chunks are kept as `.npz` files under `ChunkCache.folder`, named by the clip's content
+hash, the pose options and the chunk's frame range, so that a killed run computes only the
+chunks still missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import shutil
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tennis_coach.files import remove_stale_temp_files, write_atomic
+
+CACHE_FORMAT = 1  # bump when a chunk file's content changes meaning
+READ_BYTES = 1 << 20
+# Options that do not change the raw pose (cleaning, side, timing, range, chunking)
+NOT_POSE_OPTIONS = ("kinematics", "handedness", "slow_motion", "start_frame", "end_frame",
+                    "chunks")
+
+
+@dataclass(frozen=True)
+class ChunkOptions:
+    """How a long clip's pose is split and run (see the module docstring)."""
+
+    chunk_frames: int = 900  # longest chunk; a clip up to this long is not split
+    overlap_frames: int = 45  # warm-up read before each chunk but the first, then dropped
+    workers: int | None = None  # worker processes (None: one per core)
+    keep_cache: bool = False  # keep the finished chunks after the run
+    cache_dir: Path | None = None  # None: $XDG_CACHE_HOME/tennis_coach/chunks
+
+    def cache_root(self) -> Path:
+        """The folder that holds every clip's chunk folder."""
+        if self.cache_dir is not None:
+            return Path(self.cache_dir)
+        base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        return Path(base) / "tennis_coach" / "chunks"
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Frames [start, end) are this chunk's own; it reads from `read_from` (<= start)."""
+
+    index: int
+    read_from: int
+    start: int
+    end: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.read_from}-{self.start}-{self.end}"
+
+    @property
+    def warmup_frames(self) -> int:
+        return self.start - self.read_from
+
+
+@dataclass(frozen=True)
+class RawPose:
+    """BlazePose's raw output over a run of frames, before it becomes a `SkeletonSequence`."""
+
+    landmarks: np.ndarray  # (T, 33, 3) x, y in full-frame pixels, visibility (NaN: no pose)
+    world_xyz: np.ndarray  # (T, 33, 3) metres from the hips (NaN: none)
+    times_s: np.ndarray  # (T,) container times
+    frame_index: np.ndarray  # (T,) source frame numbers
+    boxes_px: np.ndarray  # (T, 4) player box in full-frame pixels (NaN: not found or no crop)
+    used_crop: np.ndarray  # (T,) the pose came from the player crop
+    foreground_ms: np.ndarray  # time of each region-growing call
+    elapsed_s: float
+
+    def to_bytes(self) -> bytes:
+        """The arrays as an `.npz` file's bytes."""
+        buffer = io.BytesIO()
+        np.savez(buffer, **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})
+        return buffer.getvalue()
+
+    @classmethod
+    def from_file(cls, path: Path) -> "RawPose":
+        with np.load(path) as data:
+            return cls(**{f.name: data[f.name] for f in fields(cls) if f.name != "elapsed_s"},
+                       elapsed_s=float(data["elapsed_s"]))
+
+
+def plan_chunks(start: int, end: int, options: ChunkOptions, workers: int) -> list[Chunk]:
+    """The chunks of frames [start, end): one when the range fits in a chunk, else a multiple
+    of `workers` chunks of equal length (at most `chunk_frames`)."""
+    n_frames = end - start
+    if n_frames <= options.chunk_frames:
+        return [Chunk(0, start, start, end)]
+    count = workers * math.ceil(n_frames / (workers * options.chunk_frames))
+    edges = [start + round(k * n_frames / count) for k in range(count + 1)]
+    return [Chunk(k, max(start, a - options.overlap_frames) if k else a, a, b)
+            for k, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
+
+
+def stitch(parts: list[RawPose], chunks: list[Chunk]) -> RawPose:
+    """One `RawPose` of the chunks' own frames, in order; ValueError on a gap or a repeat."""
+    kept = [_own_rows(part, chunk) for part, chunk in zip(parts, chunks)]
+    frames = np.concatenate([part.frame_index[rows] for part, rows in zip(parts, kept)])
+    if len(frames) > 1 and (np.diff(frames) != 1).any():
+        raise ValueError("the chunks' frames are not consecutive")
+
+    def joined(name: str) -> np.ndarray:
+        return np.concatenate([getattr(part, name)[rows] for part, rows in zip(parts, kept)])
+
+    return RawPose(joined("landmarks"), joined("world_xyz"), joined("times_s"), frames,
+                   joined("boxes_px"), joined("used_crop"),
+                   np.concatenate([part.foreground_ms for part in parts]),
+                   float(sum(part.elapsed_s for part in parts)))
+
+
+def _own_rows(part: RawPose, chunk: Chunk) -> np.ndarray:
+    return (part.frame_index >= chunk.start) & (part.frame_index < chunk.end)
+
+
+def pose_options_key(options: Any) -> str:
+    """A digest of the pose options that change the raw pose (`NOT_POSE_OPTIONS` left out)."""
+    values = {k: v for k, v in asdict(options).items() if k not in NOT_POSE_OPTIONS}
+    text = json.dumps({"format": CACHE_FORMAT, "options": values}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def content_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(READ_BYTES):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class ChunkCache:
+    """The finished chunks of one clip with one set of pose options."""
+
+    def __init__(self, root: Path, clip: str | Path, options: Any):
+        self.folder = Path(root) / f"{content_digest(clip)[:24]}-{pose_options_key(options)}"
+
+    def path(self, chunk: Chunk) -> Path:
+        return self.folder / f"{chunk.name}.npz"
+
+    def has(self, chunk: Chunk) -> bool:
+        return self.path(chunk).is_file()
+
+    def save(self, chunk: Chunk, raw: RawPose) -> None:
+        """Store a finished chunk, atomically (a killed run leaves no partial chunk)."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        write_atomic(self.path(chunk), raw.to_bytes())
+
+    def load(self, chunk: Chunk) -> RawPose | None:
+        """A stored chunk, or None (also for an unreadable file: computed again)."""
+        try:
+            return RawPose.from_file(self.path(chunk))
+        except (OSError, ValueError, KeyError, EOFError):
+            return None
+
+    def open(self) -> None:
+        """Make the folder and remove what a killed run left half-written."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        remove_stale_temp_files(self.folder)
+
+    def remove(self) -> None:
+        """Delete this clip's chunks (the run is complete)."""
+        shutil.rmtree(self.folder, ignore_errors=True)
