@@ -243,7 +243,8 @@ def chunk_plan(info: Any, options: PoseOptions) -> tuple[list[Chunk], int]:
     if not info.n_frames:
         return [], workers
     end = min(options.end_frame or info.n_frames, info.n_frames)
-    return plan_chunks(options.start_frame, end, options.chunks, workers), workers
+    return plan_chunks(options.start_frame, end, options.chunks, workers,
+                       to_end=end == info.n_frames), workers
 
 
 def release_chunks(path: str | Path, options: PoseOptions) -> None:

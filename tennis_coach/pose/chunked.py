@@ -62,7 +62,8 @@ def run_chunks(path: str | Path, info: Any, options: Any, chunks: list[Chunk], w
 def _compute(job: tuple, chunk: Chunk, listener: Listener) -> None:
     """Read one chunk (its warm-up, then its own frames) and store it in the cache."""
     path, info, options, cache, read = job
-    chunk_options = replace(options, start_frame=chunk.read_from, end_frame=chunk.end)
+    chunk_options = replace(options, start_frame=chunk.read_from,
+                            end_frame=None if chunk.last else chunk.end)
     cache.save(chunk, read(path, info, chunk_options, False, [listener]))
 
 

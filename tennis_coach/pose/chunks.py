@@ -62,6 +62,7 @@ class Chunk:
     read_from: int
     start: int
     end: int
+    last: bool = False  # the clip's last chunk: read to the end of the clip
 
     @property
     def name(self) -> str:
@@ -98,36 +99,54 @@ class RawPose:
                        elapsed_s=float(data["elapsed_s"]))
 
 
-def plan_chunks(start: int, end: int, options: ChunkOptions, workers: int) -> list[Chunk]:
+def plan_chunks(start: int, end: int, options: ChunkOptions, workers: int,
+                to_end: bool = True) -> list[Chunk]:
     """The chunks of frames [start, end): one when the range fits in a chunk, else a multiple
-    of `workers` chunks of equal length (at most `chunk_frames`)."""
+    of `workers` chunks of equal length (at most `chunk_frames`); with `to_end` (`end` is the
+    clip's end) the last reads to the end of the clip."""
     n_frames = end - start
     if n_frames <= options.chunk_frames:
         return [Chunk(0, start, start, end)]
     count = workers * math.ceil(n_frames / (workers * options.chunk_frames))
     edges = [start + round(k * n_frames / count) for k in range(count + 1)]
-    return [Chunk(k, max(start, a - options.overlap_frames) if k else a, a, b)
+    return [Chunk(k, max(start, a - options.overlap_frames) if k else a, a, b,
+                  last=k == count - 1 and to_end)
             for k, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
 
 
 def stitch(parts: list[RawPose], chunks: list[Chunk]) -> RawPose:
-    """One `RawPose` of the chunks' own frames, in order; ValueError on a gap or a repeat."""
-    kept = [_own_rows(part, chunk) for part, chunk in zip(parts, chunks)]
-    frames = np.concatenate([part.frame_index[rows] for part, rows in zip(parts, kept)])
-    if len(frames) > 1 and (np.diff(frames) != 1).any():
-        raise ValueError("the chunks' frames are not consecutive")
+    """One `RawPose` of the chunks' own frames, in order, numbered from the first chunk's
+    first frame; ValueError when two chunks do not meet.
+
+    Chunks are joined by the frames' container times, not by the frame numbers a seek gives
+    (a seek by frame number can land a frame or two off): a chunk's own frames start after its
+    warm-up, or sooner when the chunk before ended sooner; the chunk before keeps its frames
+    before that.
+    """
+    starts_s = [-np.inf] + [_own_start_s(before, part, chunk) for before, part, chunk
+                            in zip(parts[:-1], parts[1:], chunks[1:])] + [np.inf]
+    kept = [(part.times_s >= starts_s[k]) & (part.times_s < starts_s[k + 1])
+            for k, part in enumerate(parts)]
 
     def joined(name: str) -> np.ndarray:
         return np.concatenate([getattr(part, name)[rows] for part, rows in zip(parts, kept)])
 
-    return RawPose(joined("landmarks"), joined("world_xyz"), joined("times_s"), frames,
-                   joined("boxes_px"), joined("used_crop"),
-                   np.concatenate([part.foreground_ms for part in parts]),
+    landmarks = joined("landmarks")
+    return RawPose(landmarks, joined("world_xyz"), joined("times_s"),
+                   parts[0].frame_index[0] + np.arange(len(landmarks)), joined("boxes_px"),
+                   joined("used_crop"), np.concatenate([part.foreground_ms for part in parts]),
                    float(sum(part.elapsed_s for part in parts)))
 
 
-def _own_rows(part: RawPose, chunk: Chunk) -> np.ndarray:
-    return (part.frame_index >= chunk.start) & (part.frame_index < chunk.end)
+def _own_start_s(before: RawPose, part: RawPose, chunk: Chunk) -> float:
+    """The time a chunk's own frames start: after its warm-up, or at its first frame after
+    the last of the chunk before; ValueError when it begins after that chunk's end."""
+    times_s = part.times_s
+    if not len(times_s) or times_s[0] > before.times_s[-1]:
+        raise ValueError(f"chunk {chunk.name} begins after the end of the chunk before")
+    after = times_s[times_s > before.times_s[-1]]
+    return float(min(times_s[min(chunk.warmup_frames, len(times_s) - 1)],
+                     after[0] if len(after) else np.inf))
 
 
 def pose_options_key(options: Any) -> str:

@@ -1,0 +1,290 @@
+"""Long clips (issue 22): `analyze` on clips of 2, 10 and 30 minutes made from a shared rally.
+
+The clips are made here, in /tmp (never in the repository), by copying the packets of
+`rallies/demo_forehand.mp4` (647 frames of slow-motion forehands, 852x480) end to end.
+
+Parts (each takes /tmp/heavy.lock for its measurement only):
+- `speed`: the 2-minute clip, `analyze --workers 2` and `--workers 1`, interleaved, 3 each: wall
+  time medians and ratio (target >= 1.7), strokes compared (count, contact within 1 frame,
+  labels, scores within 0.5), peak memory; with `--baseline` also one run of the one-process
+  path of before (no chunks: `chunk_frames` larger than the clip) compared the same way.
+- `length`: the 30-minute clip once: time, frames per second, peak memory, against the 2- and
+  10-minute figures (fps within 10 %, peak memory at most 1.2 x that at 2 minutes).
+- `resume`: the 10-minute clip in full, then killed (SIGKILL, the whole process group) at half
+  that time and run again: the rerun's time (target <= 0.6 x) and result (the same strokes).
+
+Every run is the whole command: `python -m tennis_coach.cli analyze CLIP -o OUT --slow-motion 4
+--quiet [--workers N]`, with its own chunk cache folder. Peak memory is the largest sum of the
+resident memory of the command's processes (the command, its pose process and workers), sampled
+every 0.2 s with psutil; `peak_single_mb` is its largest single process.
+
+    flock is taken inside: python bench/bench_long_clips.py speed length resume [--baseline]
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import psutil
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _shared import ROOT, require_shared_data, save_results  # noqa: E402
+
+CLIPS = Path(tempfile.gettempdir()) / "tennis_coach_long_clips"
+LOCK = "/tmp/heavy.lock"
+SOURCE = "rallies/demo_forehand.mp4"
+COPIES = {"2min": 6, "10min": 28, "30min": 84}  # 647 frames (21.6 s) each
+SAMPLE_S = 0.2
+
+
+def make_clip(name: str, copies: int) -> Path:
+    """`copies` of the shared rally end to end (packets copied, nothing re-encoded)."""
+    import av
+
+    path = CLIPS / f"{name}.mp4"
+    if path.exists():
+        return path
+    CLIPS.mkdir(parents=True, exist_ok=True)
+    source = require_shared_data() / SOURCE
+    tmp = path.with_suffix(".part.mp4")
+    with av.open(str(tmp), "w") as out:
+        stream, offset = None, 0
+        for _ in range(copies):
+            with av.open(str(source)) as inp:
+                video = inp.streams.video[0]
+                stream = stream or out.add_stream_from_template(video)
+                first = video.start_time or 0  # the copies meet without a gap in time
+                last = first
+                for packet in inp.demux(video):
+                    if packet.dts is None:
+                        continue
+                    last = max(last, packet.pts + packet.duration)
+                    packet.pts += offset
+                    packet.dts += offset
+                    packet.stream = stream
+                    out.mux(packet)
+                offset += last - first
+    tmp.rename(path)
+    return path
+
+
+@contextmanager
+def heavy_lock():
+    """The machine's shared lock for heavy work, held for one measurement."""
+    with open(LOCK, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def command(clip: Path, outdir: Path, workers: int | None, config: Path | None = None) -> list:
+    cmd = [sys.executable, "-m", "tennis_coach.cli", "analyze", str(clip), "-o", str(outdir),
+           "--slow-motion", "4", "--quiet"]
+    cmd += [] if workers is None else ["--workers", str(workers)]
+    return cmd + ([] if config is None else ["--config", str(config)])
+
+
+def run(cmd: list, cache: Path, kill_after_s: float | None = None) -> dict:
+    """Run the command; wall time, peak memory (tree sum and largest process), exit code."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_CACHE_HOME": str(cache)}
+    started = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    peak_sum = peak_single = 0
+    while proc.poll() is None:
+        sizes = _tree_rss(proc.pid)
+        peak_sum, peak_single = max(peak_sum, sum(sizes)), max([peak_single, *sizes])
+        if kill_after_s is not None and time.perf_counter() - started > kill_after_s:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            break
+        time.sleep(SAMPLE_S)
+    wall_s = time.perf_counter() - started
+    _wait_tree_gone(proc.pid)
+    return {"wall_s": round(wall_s, 2), "peak_mb": round(peak_sum / 2**20, 1),
+            "peak_single_mb": round(peak_single / 2**20, 1), "exit": proc.returncode,
+            "stderr": proc.stderr.read().decode()[-2000:]}
+
+
+def _tree_rss(pid: int) -> list[int]:
+    try:
+        root = psutil.Process(pid)
+        procs = [root, *root.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+    sizes = []
+    for p in procs:
+        try:
+            sizes.append(p.memory_info().rss)
+        except psutil.NoSuchProcess:
+            pass
+    return sizes
+
+
+def _wait_tree_gone(pgid: int, timeout_s: float = 30) -> None:
+    """Wait until no process of the run's group is left (killed workers exit on their own)."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        if not any(_in_group(p, pgid) for p in psutil.process_iter()):
+            return
+        time.sleep(0.2)
+
+
+def _in_group(process: psutil.Process, pgid: int) -> bool:
+    try:
+        return os.getpgid(process.pid) == pgid
+    except (ProcessLookupError, psutil.NoSuchProcess):
+        return False
+
+
+def strokes_of(outdir: Path, clip: Path) -> list[dict]:
+    data = json.loads((outdir / f"{clip.stem}.analysis.json").read_text())
+    return [{"label": s["label"], "contact_frame": s["contact_frame"],
+             "score": ((s.get("correction") or {}).get("assessment") or {}).get("score")}
+            for s in data["strokes"]]
+
+
+def compare(a: list[dict], b: list[dict]) -> dict:
+    """Issue 22's test of identical strokes: count, contacts within 1 frame, labels, scores
+    within 0.5 points."""
+    same_count = len(a) == len(b)
+    pairs = list(zip(a, b))
+    contact = max((abs(x["contact_frame"] - y["contact_frame"]) for x, y in pairs), default=0)
+    scores = [abs(x["score"] - y["score"]) for x, y in pairs
+              if x["score"] is not None and y["score"] is not None]
+    labels = all(x["label"] == y["label"] for x, y in pairs)
+    score_diff = max(scores, default=0.0)
+    return {"count": [len(a), len(b)], "max_contact_diff_frames": contact,
+            "labels_equal": labels, "max_score_diff": round(score_diff, 3),
+            "identical": same_count and contact <= 1 and labels and score_diff <= 0.5}
+
+
+def frames_of(clip: Path) -> int:
+    import cv2
+
+    capture = cv2.VideoCapture(str(clip))
+    n_frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+    capture.release()
+    return n_frames
+
+
+def part_speed(work: Path, baseline: bool) -> dict:
+    clip = make_clip("2min", COPIES["2min"])
+    runs: dict[str, list] = {"workers_2": [], "workers_1": []}
+    strokes: dict[str, list] = {"workers_2": [], "workers_1": []}
+    for k in range(3):
+        for name, workers in (("workers_2", 2), ("workers_1", 1)):
+            out = work / f"speed-{name}-{k}"
+            with heavy_lock():
+                runs[name].append(run(command(clip, out, workers), work / f"cache-{name}-{k}"))
+            strokes[name].append(strokes_of(out, clip))
+            print(name, k, runs[name][-1]["wall_s"], "s", flush=True)
+    median = {name: statistics.median(r["wall_s"] for r in rs) for name, rs in runs.items()}
+    result = {"clip": str(clip), "frames": frames_of(clip), "runs": runs, "median_s": median,
+              "speedup": round(median["workers_1"] / median["workers_2"], 3),
+              "target_speedup": 1.7,
+              "strokes_workers_1": strokes["workers_1"][0],
+              "workers_2_vs_1": [compare(strokes["workers_1"][0], s)
+                                 for s in strokes["workers_2"] + strokes["workers_1"][1:]]}
+    if baseline:
+        result["one_process_before"] = part_baseline(work, clip, strokes["workers_1"][0])
+    return result
+
+
+def part_baseline(work: Path, clip: Path, chunked: list[dict]) -> dict:
+    """The path of before (one run, no chunks), its strokes against the chunked run's."""
+    config = work / "no_chunks.toml"
+    config.write_text("[chunks]\nchunk_frames = 100000000\n")
+    out = work / "baseline"
+    with heavy_lock():
+        measured = run(command(clip, out, 1, config), work / "cache-baseline")
+    return {**measured, "vs_chunked_workers_1": compare(strokes_of(out, clip), chunked)}
+
+
+def part_length(work: Path, earlier: dict) -> dict:
+    clip = make_clip("30min", COPIES["30min"])
+    out = work / "length-30min"
+    with heavy_lock():
+        measured = run(command(clip, out, None), work / "cache-30min")
+    frames = frames_of(clip)
+    figures = {"30min": {**measured, "frames": frames,
+                         "fps": round(frames / measured["wall_s"], 2)}}
+    speed, resume = earlier.get("speed"), earlier.get("resume")
+    if speed:
+        fastest = min(speed["runs"]["workers_2"], key=lambda r: r["wall_s"])
+        median_s = speed["median_s"]["workers_2"]
+        figures["2min"] = {"wall_s": median_s, "frames": speed["frames"],
+                           "fps": round(speed["frames"] / median_s, 2),
+                           "peak_mb": max(r["peak_mb"] for r in speed["runs"]["workers_2"]),
+                           "peak_single_mb": fastest["peak_single_mb"]}
+    if resume:
+        figures["10min"] = resume["full"]
+    result = {"figures": figures, "strokes": len(strokes_of(out, clip))}
+    if "2min" in figures:
+        two, thirty = figures["2min"], figures["30min"]
+        result["fps_ratio_30_to_2"] = round(thirty["fps"] / two["fps"], 3)
+        result["peak_ratio_30_to_2"] = round(thirty["peak_mb"] / two["peak_mb"], 3)
+        result["targets"] = {"fps within 10 %": abs(result["fps_ratio_30_to_2"] - 1) <= 0.1,
+                             "peak <= 1.2 x": result["peak_ratio_30_to_2"] <= 1.2}
+    return result
+
+
+def part_resume(work: Path) -> dict:
+    clip = make_clip("10min", COPIES["10min"])
+    frames = frames_of(clip)
+    with heavy_lock():
+        full = run(command(clip, work / "resume-full", None), work / "cache-resume-full")
+        cache = work / "cache-resume"
+        killed = run(command(clip, work / "resume-run", None), cache,
+                     kill_after_s=full["wall_s"] / 2)
+        chunks_left = len(list(cache.rglob("*.npz")))
+        rerun = run(command(clip, work / "resume-run", None), cache)
+    full["frames"], full["fps"] = frames, round(frames / full["wall_s"], 2)
+    return {"clip": str(clip), "full": full, "killed_after_s": killed["wall_s"],
+            "chunks_kept_after_kill": chunks_left, "rerun": rerun,
+            "rerun_fraction": round(rerun["wall_s"] / full["wall_s"], 3), "target": 0.6,
+            "same_result": compare(strokes_of(work / "resume-full", clip),
+                                   strokes_of(work / "resume-run", clip)),
+            "cache_left_after_rerun": len(list(cache.rglob("*.npz")))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("parts", nargs="+", choices=["speed", "length", "resume"])
+    parser.add_argument("--baseline", action="store_true",
+                        help="speed: also one run of the one-process path of before")
+    args = parser.parse_args()
+    results_path = ROOT / "bench" / "results" / "bench_long_clips.json"
+    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    work = Path(tempfile.mkdtemp(prefix="tennis_coach_long_runs_"))
+    for part in sorted(args.parts, key=["speed", "resume", "length"].index):
+        if part == "speed":
+            results["speed"] = part_speed(work, args.baseline)
+        elif part == "resume":
+            results["resume"] = part_resume(work)
+        else:
+            results["length"] = part_length(work, results)
+        print(json.dumps({part: _headline(results[part])}, indent=1), flush=True)
+        save_results("bench_long_clips", results)
+    print(f"wrote {results_path}")
+
+
+def _headline(part: dict) -> dict:
+    return {k: v for k, v in part.items() if k not in ("runs", "strokes_workers_1")}
+
+
+if __name__ == "__main__":
+    main()
