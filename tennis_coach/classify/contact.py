@@ -63,12 +63,13 @@ def span_features(prepared: SkeletonSequence, spans: list[tuple[int, int]]
     shift = max(1, int(round(CONTEXT_S * prepared.fps)))
     shifted = [np.clip(np.arange(n) + step, 0, n - 1) for step in (-shift, shift)]
     features = []
-    for first, last in spans:
-        relative = (speed / max(float(speed[first:last + 1].max()), 1e-6))[:, None]
-        columns = [channels, rates, relative]
+    for first, last in spans:  # the span's rows only: a long clip's strokes are many
+        rows = slice(first, last + 1)
+        relative = (speed / max(float(speed[rows].max()), 1e-6))[:, None]
+        columns = [channels[rows], rates[rows], relative[rows]]
         for at in shifted:
-            columns += [channels[at], relative[at]]
-        features.append(np.concatenate(columns, axis=1)[first:last + 1])
+            columns += [channels[at[rows]], relative[at[rows]]]
+        features.append(np.concatenate(columns, axis=1))
     return features
 
 
