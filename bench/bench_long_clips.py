@@ -3,11 +3,12 @@
 The clips are made here, in /tmp (never in the repository), by copying the packets of
 `rallies/demo_forehand.mp4` (647 frames of slow-motion forehands, 852x480) end to end.
 
-Parts (each takes /tmp/heavy.lock for its measurement only):
+Parts (each holds /tmp/heavy.lock while it measures, and only then):
 - `speed`: the 2-minute clip, `analyze --workers 2` and `--workers 1`, interleaved, 3 each: wall
   time medians and ratio (target >= 1.7), strokes compared (count, contact within 1 frame,
-  labels, scores within 0.5), peak memory; with `--baseline` also one run of the one-process
-  path of before (no chunks: `chunk_frames` larger than the clip) compared the same way.
+  labels, scores within 0.5), peak memory.
+- `baseline`: one run of the one-process path of before on the 2-minute clip (no chunks:
+  `chunk_frames` larger than the clip), its strokes compared with the chunked runs' the same way.
 - `length`: the 30-minute clip once: time, frames per second, peak memory, against the 2- and
   10-minute figures (fps within 10 %, peak memory at most 1.2 x that at 2 minutes).
 - `resume`: the 10-minute clip in full, then killed (SIGKILL, the whole process group) at half
@@ -18,7 +19,7 @@ Every run is the whole command: `python -m tennis_coach.cli analyze CLIP -o OUT 
 resident memory of the command's processes (the command, its pose process and workers), sampled
 every 0.2 s with psutil; `peak_single_mb` is its largest single process.
 
-    flock is taken inside: python bench/bench_long_clips.py speed length resume [--baseline]
+    the lock is taken inside: python bench/bench_long_clips.py speed length resume baseline
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ LOCK = "/tmp/heavy.lock"
 SOURCE = "rallies/demo_forehand.mp4"
 COPIES = {"2min": 6, "10min": 28, "30min": 84}  # 647 frames (21.6 s) each
 SAMPLE_S = 0.2
+PARTS = ["speed", "length", "resume", "baseline"]  # the order they run in
 
 
 def make_clip(name: str, copies: int) -> Path:
@@ -181,65 +183,83 @@ def frames_of(clip: Path) -> int:
     return n_frames
 
 
-def part_speed(work: Path, baseline: bool) -> dict:
+def part_speed(work: Path) -> dict:
     clip = make_clip("2min", COPIES["2min"])
     runs: dict[str, list] = {"workers_2": [], "workers_1": []}
     strokes: dict[str, list] = {"workers_2": [], "workers_1": []}
-    for k in range(3):
-        for name, workers in (("workers_2", 2), ("workers_1", 1)):
-            out = work / f"speed-{name}-{k}"
-            with heavy_lock():
+    with heavy_lock():
+        for k in range(3):
+            for name, workers in (("workers_2", 2), ("workers_1", 1)):
+                out = work / f"speed-{name}-{k}"
                 runs[name].append(run(command(clip, out, workers), work / f"cache-{name}-{k}"))
-            strokes[name].append(strokes_of(out, clip))
-            print(name, k, runs[name][-1]["wall_s"], "s", flush=True)
+                strokes[name].append(strokes_of(out, clip))
+                print(name, k, runs[name][-1]["wall_s"], "s", flush=True)
     median = {name: statistics.median(r["wall_s"] for r in rs) for name, rs in runs.items()}
     result = {"clip": str(clip), "frames": frames_of(clip), "runs": runs, "median_s": median,
               "speedup": round(median["workers_1"] / median["workers_2"], 3),
               "target_speedup": 1.7,
               "strokes_workers_1": strokes["workers_1"][0],
+              "strokes_workers_2": strokes["workers_2"][0],
               "workers_2_vs_1": [compare(strokes["workers_1"][0], s)
                                  for s in strokes["workers_2"] + strokes["workers_1"][1:]]}
-    if baseline:
-        result["one_process_before"] = part_baseline(work, clip, strokes["workers_1"][0])
     return result
 
 
-def part_baseline(work: Path, clip: Path, chunked: list[dict]) -> dict:
-    """The path of before (one run, no chunks), its strokes against the chunked run's."""
+def part_baseline(work: Path, speed: dict | None) -> dict:
+    """The path of before (one run, no chunks), its strokes against the chunked runs'."""
+    clip = make_clip("2min", COPIES["2min"])
     config = work / "no_chunks.toml"
     config.write_text("[chunks]\nchunk_frames = 100000000\n")
     out = work / "baseline"
     with heavy_lock():
         measured = run(command(clip, out, 1, config), work / "cache-baseline")
-    return {**measured, "vs_chunked_workers_1": compare(strokes_of(out, clip), chunked)}
+    before = strokes_of(out, clip)
+    result = {**measured, "strokes": len(before)}
+    if speed:
+        result["vs_workers_1"] = compare(before, speed["strokes_workers_1"])
+        result["vs_workers_2"] = compare(before, speed["strokes_workers_2"])
+    return result
 
 
-def part_length(work: Path, earlier: dict) -> dict:
+def part_length(work: Path) -> dict:
+    """The 30-minute clip once (default workers: one per core)."""
     clip = make_clip("30min", COPIES["30min"])
     out = work / "length-30min"
     with heavy_lock():
         measured = run(command(clip, out, None), work / "cache-30min")
     frames = frames_of(clip)
-    figures = {"30min": {**measured, "frames": frames,
-                         "fps": round(frames / measured["wall_s"], 2)}}
-    speed, resume = earlier.get("speed"), earlier.get("resume")
-    if speed:
-        fastest = min(speed["runs"]["workers_2"], key=lambda r: r["wall_s"])
+    return {**measured, "frames": frames, "fps": round(frames / measured["wall_s"], 2),
+            "strokes": len(strokes_of(out, clip))}
+
+
+def by_length(results: dict) -> dict:
+    """Time, fps and peak memory at 2, 10 and 30 minutes (default workers), with the targets:
+    fps at 30 min within 10 % of that at 2 min, peak memory at most 1.2 x."""
+    table = {}
+    if "speed" in results:
+        speed = results["speed"]
         median_s = speed["median_s"]["workers_2"]
-        figures["2min"] = {"wall_s": median_s, "frames": speed["frames"],
-                           "fps": round(speed["frames"] / median_s, 2),
-                           "peak_mb": max(r["peak_mb"] for r in speed["runs"]["workers_2"]),
-                           "peak_single_mb": fastest["peak_single_mb"]}
-    if resume:
-        figures["10min"] = resume["full"]
-    result = {"figures": figures, "strokes": len(strokes_of(out, clip))}
-    if "2min" in figures:
-        two, thirty = figures["2min"], figures["30min"]
-        result["fps_ratio_30_to_2"] = round(thirty["fps"] / two["fps"], 3)
-        result["peak_ratio_30_to_2"] = round(thirty["peak_mb"] / two["peak_mb"], 3)
-        result["targets"] = {"fps within 10 %": abs(result["fps_ratio_30_to_2"] - 1) <= 0.1,
-                             "peak <= 1.2 x": result["peak_ratio_30_to_2"] <= 1.2}
-    return result
+        table["2min"] = {"wall_s": median_s, "frames": speed["frames"],
+                         "fps": round(speed["frames"] / median_s, 2),
+                         "peak_mb": statistics.median(
+                             r["peak_mb"] for r in speed["runs"]["workers_2"]),
+                         "peak_single_mb": statistics.median(
+                             r["peak_single_mb"] for r in speed["runs"]["workers_2"])}
+    if "resume" in results:
+        table["10min"] = {k: results["resume"]["full"][k]
+                          for k in ("wall_s", "frames", "fps", "peak_mb", "peak_single_mb")}
+    if "length" in results:
+        table["30min"] = {k: results["length"][k]
+                          for k in ("wall_s", "frames", "fps", "peak_mb", "peak_single_mb")}
+    if "2min" in table and "30min" in table:
+        two, thirty = table["2min"], table["30min"]
+        table["fps_ratio_30_to_2"] = round(thirty["fps"] / two["fps"], 3)
+        table["peak_ratio_30_to_2"] = round(thirty["peak_mb"] / two["peak_mb"], 3)
+        table["peak_single_ratio_30_to_2"] = round(
+            thirty["peak_single_mb"] / two["peak_single_mb"], 3)
+        table["fps_within_10_percent"] = abs(table["fps_ratio_30_to_2"] - 1) <= 0.1
+        table["peak_at_most_1.2x"] = table["peak_ratio_30_to_2"] <= 1.2
+    return table
 
 
 def part_resume(work: Path) -> dict:
@@ -263,27 +283,30 @@ def part_resume(work: Path) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("parts", nargs="+", choices=["speed", "length", "resume"])
-    parser.add_argument("--baseline", action="store_true",
-                        help="speed: also one run of the one-process path of before")
+    parser.add_argument("parts", nargs="+", choices=PARTS)
     args = parser.parse_args()
     results_path = ROOT / "bench" / "results" / "bench_long_clips.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     work = Path(tempfile.mkdtemp(prefix="tennis_coach_long_runs_"))
-    for part in sorted(args.parts, key=["speed", "resume", "length"].index):
+    for part in sorted(args.parts, key=PARTS.index):
         if part == "speed":
-            results["speed"] = part_speed(work, args.baseline)
+            results["speed"] = part_speed(work)
         elif part == "resume":
             results["resume"] = part_resume(work)
+        elif part == "length":
+            results["length"] = part_length(work)
         else:
-            results["length"] = part_length(work, results)
-        print(json.dumps({part: _headline(results[part])}, indent=1), flush=True)
+            results["baseline"] = part_baseline(work, results.get("speed"))
+        results["by_length"] = by_length(results)
+        print(json.dumps({part: _headline(results[part]), "by_length": results["by_length"]},
+                         indent=1), flush=True)
         save_results("bench_long_clips", results)
     print(f"wrote {results_path}")
 
 
 def _headline(part: dict) -> dict:
-    return {k: v for k, v in part.items() if k not in ("runs", "strokes_workers_1")}
+    return {k: v for k, v in part.items()
+            if k not in ("runs", "strokes_workers_1", "strokes_workers_2", "stderr")}
 
 
 if __name__ == "__main__":

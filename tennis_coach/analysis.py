@@ -173,8 +173,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
     wrist-speed peak).
     """
-    from tennis_coach.pipeline import (KEYPOINT_SUFFIXES, PoseOptions, at_real_time,
-                                       release_chunks)
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time, release_chunks
     from tennis_coach.slow_motion import check_measurable_input, factor_from_balls
 
     options = pose_options or PoseOptions()
@@ -318,20 +317,16 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
     if _can_fork(path):
         context = multiprocessing.get_context("fork")
         receiver, sender = context.Pipe(duplex=False)
-        # not daemonic: a long clip's pose starts its worker processes there (`pose.chunked`)
-        child = context.Process(target=_pose_in_child, args=(sender, path, options, progress),
-                                daemon=False)
+        child = context.Process(target=_pose_in_child, args=(sender, path, options, progress))
         child.start()
         sender.close()
         try:
             models = _load_models(model, correcting, helpers)
             balls = _find_balls(path, options) if measure_ball else None
             status, value = receiver.recv()
-        except BaseException:  # the pose is not needed any more: stop it (and its workers)
-            child.terminate()
-            raise
         finally:
             receiver.close()
+            child.terminate()  # done, or (an error here) not needed: stopped with its workers
             child.join()
         if status == "error":
             raise value

@@ -119,8 +119,9 @@ def pose_cache_path(path: Path, cache_dir: Path, options: Any = None) -> Path:
     from tennis_coach.pipeline import PoseOptions
 
     content = hashlib.sha1(path.read_bytes()).hexdigest()
-    settings = json.dumps({**asdict(options or PoseOptions()), "format": POSE_CACHE_FORMAT},
-                          sort_keys=True, default=str)
+    values = {k: v for k, v in asdict(options or PoseOptions()).items()
+              if k != "chunks"}  # how a long clip is split does not change its pose
+    settings = json.dumps({**values, "format": POSE_CACHE_FORMAT}, sort_keys=True, default=str)
     return cache_dir / "pose" / f"{content}-{hashlib.sha1(settings.encode()).hexdigest()[:12]}.json"
 
 
