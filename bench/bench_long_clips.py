@@ -19,7 +19,8 @@ Every run is the whole command: `python -m tennis_coach.cli analyze CLIP -o OUT 
 resident memory of the command's processes (the command, its pose process and workers), sampled
 every 0.2 s with psutil; `peak_single_mb` is its largest single process.
 
-    the lock is taken inside: python bench/bench_long_clips.py speed length resume baseline
+    python bench/bench_long_clips.py speed length resume baseline   # the lock per part
+    HEAVY_LOCK_HELD=1 flock /tmp/heavy.lock python bench/bench_long_clips.py speed length
 """
 
 from __future__ import annotations
@@ -83,7 +84,11 @@ def make_clip(name: str, copies: int) -> Path:
 
 @contextmanager
 def heavy_lock():
-    """The machine's shared lock for heavy work, held for one measurement."""
+    """The machine's shared lock for heavy work, held for one measurement (not taken again
+    under `flock /tmp/heavy.lock` with HEAVY_LOCK_HELD=1: the whole run holds it)."""
+    if os.environ.get("HEAVY_LOCK_HELD") == "1":
+        yield
+        return
     with open(LOCK, "a") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
