@@ -20,7 +20,8 @@ resident memory of the command's processes (the command, its pose process and wo
 every 0.2 s with psutil; `peak_single_mb` is its largest single process.
 
     python bench/bench_long_clips.py speed length resume baseline   # the lock per part
-    HEAVY_LOCK_HELD=1 flock /tmp/heavy.lock python bench/bench_long_clips.py speed length
+    HEAVY_LOCK_HELD=1 flock /tmp/heavy.lock python bench/bench_long_clips.py speed length \
+        --deadline 19:05
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ LOCK = "/tmp/heavy.lock"
 SOURCE = "rallies/demo_forehand.mp4"
 COPIES = {"2min": 6, "10min": 28, "30min": 84}  # 647 frames (21.6 s) each
 SAMPLE_S = 0.2
-PARTS = ["speed", "length", "resume", "baseline"]  # the order they run in
+PARTS = ["speed", "length", "baseline", "resume"]  # the order they run in
+FALLBACK_FPS = 30.0  # the fps a part's duration is estimated with before `speed` has run
 
 
 def make_clip(name: str, copies: int) -> Path:
@@ -289,11 +291,17 @@ def part_resume(work: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("parts", nargs="+", choices=PARTS)
+    parser.add_argument("--deadline", default=None, metavar="HH:MM",
+                        help="UTC time by which the run must end: a part that would end "
+                             "later (by its estimated duration) is not started")
     args = parser.parse_args()
     results_path = ROOT / "bench" / "results" / "bench_long_clips.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     work = Path(tempfile.mkdtemp(prefix="tennis_coach_long_runs_"))
     for part in sorted(args.parts, key=PARTS.index):
+        if not fits(part, results, args.deadline):
+            print(f"{part}: not started, it would end after {args.deadline} UTC", flush=True)
+            continue
         if part == "speed":
             results["speed"] = part_speed(work)
         elif part == "resume":
@@ -307,6 +315,20 @@ def main() -> None:
                          indent=1), flush=True)
         save_results("bench_long_clips", results)
     print(f"wrote {results_path}")
+
+
+def fits(part: str, results: dict, deadline: str | None) -> bool:
+    """Whether `part`, by its estimated duration, ends before `deadline` (UTC HH:MM)."""
+    if deadline is None:
+        return True
+    speed = results.get("speed")
+    fps = (speed["frames"] / speed["median_s"]["workers_2"]) if speed else FALLBACK_FPS
+    frames = {"speed": 9 * 647 * COPIES["2min"], "length": 647 * COPIES["30min"],
+              "baseline": 2 * 647 * COPIES["2min"], "resume": 2.6 * 647 * COPIES["10min"]}
+    now = time.gmtime()
+    hours, minutes = map(int, deadline.split(":"))
+    left_s = (hours - now.tm_hour) * 3600 + (minutes - now.tm_min) * 60 - now.tm_sec
+    return frames[part] / fps * 1.1 < left_s
 
 
 def _headline(part: dict) -> dict:
