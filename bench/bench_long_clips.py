@@ -323,12 +323,12 @@ def fits(part: str, results: dict, deadline: str | None) -> bool:
         return True
     speed = results.get("speed")
     fps = (speed["frames"] / speed["median_s"]["workers_2"]) if speed else FALLBACK_FPS
-    frames = {"speed": 9 * 647 * COPIES["2min"], "length": 647 * COPIES["30min"],
+    frames = {"speed": 8.3 * 647 * COPIES["2min"], "length": 647 * COPIES["30min"],
               "baseline": 2 * 647 * COPIES["2min"], "resume": 2.6 * 647 * COPIES["10min"]}
     now = time.gmtime()
     hours, minutes = map(int, deadline.split(":"))
     left_s = (hours - now.tm_hour) * 3600 + (minutes - now.tm_min) * 60 - now.tm_sec
-    return frames[part] / fps * 1.1 < left_s
+    return frames[part] / fps * 1.05 < left_s
 
 
 def _headline(part: dict) -> dict:
