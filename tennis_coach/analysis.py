@@ -173,7 +173,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
     wrist-speed peak).
     """
-    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time
+    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time, release_chunks
     from tennis_coach.slow_motion import check_measurable_input, factor_from_balls
 
     options = pose_options or PoseOptions()
@@ -212,6 +212,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
                else clean(skeleton, stroke_model.feature_config.kinematics)[0])
     if too_short:  # the stages below need more frames: no stroke to look for
         warn(path, too_short)
+        release_chunks(path, options)
         return AnalysisResult(
             str(path), skeleton.fps, decoded_frames, options.slow_motion,
             to_right_handed(cleaned, handedness)[1],
@@ -234,6 +235,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
             prepared, stroke, stroke_class or result.label, side, library, correction,
             reference_name, angles, None if stroke_class else result.probabilities))
             for result, stroke in zip(results, strokes)]
+    release_chunks(path, options)  # the run is complete: a long clip's chunks go
     return AnalysisResult(str(path), skeleton.fps, decoded_frames, options.slow_motion, side,
                           str(stroke_model.info.get("name", "stroke model")), results,
                           reference_name, correction.mode if correction else "",
@@ -315,8 +317,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
     if _can_fork(path):
         context = multiprocessing.get_context("fork")
         receiver, sender = context.Pipe(duplex=False)
-        child = context.Process(target=_pose_in_child, args=(sender, path, options, progress),
-                                daemon=True)
+        child = context.Process(target=_pose_in_child, args=(sender, path, options, progress))
         child.start()
         sender.close()
         try:
@@ -325,6 +326,7 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
             status, value = receiver.recv()
         finally:
             receiver.close()
+            child.terminate()  # done, or (an error here) not needed: stopped with its workers
             child.join()
         if status == "error":
             raise value

@@ -8,11 +8,10 @@ skeleton (from video or from a keypoint file) into cleaned keypoints, angles and
 from __future__ import annotations
 
 import importlib
-import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass
 from itertools import chain, islice
 from pathlib import Path
 from typing import Any
@@ -21,11 +20,13 @@ import numpy as np
 import pandas as pd
 
 from tennis_coach import kinematics
-from tennis_coach.config import build, load_toml, override
 from tennis_coach.errors import InputError
-from tennis_coach.foreground import ForegroundConfig, RegionGrower
+from tennis_coach.foreground import RegionGrower
+from tennis_coach.pose.chunked import effective_workers, run_chunks
+from tennis_coach.pose.chunks import Chunk, ChunkCache, RawPose, plan_chunks
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
+from tennis_coach.pose_options import PoseOptions, check_cutoff
 from tennis_coach.video import iter_frames, prefetch, probe
 
 KEYPOINT_SUFFIXES = {".json", ".csv"}
@@ -37,91 +38,6 @@ FRAME_LISTENERS: list[Callable[[int, int | None], None]] = []
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
 MIN_DETECTION_FRACTION = 0.5  # skeleton in fewer frames than this share: warn
-
-
-@dataclass(frozen=True)
-class PoseOptions:
-    """Options of the video-to-angles stages (see `defaults.toml`)."""
-
-    use_crop: bool = True
-    foreground_every: int = 5  # region growing on every n-th frame; the skeleton moves the crop
-    crop_margin: float = 0.3
-    min_crop_px: int = 96
-    max_side_px: int = 1280
-    min_detection_confidence: float = 0.5
-    handedness: str = "auto"
-    slow_motion: float = 1.0  # the clip plays this many times slower than real time
-    start_frame: int = 0
-    end_frame: int | None = None
-    foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
-    kinematics: kinematics.KinematicsConfig = field(default_factory=kinematics.KinematicsConfig)
-
-    @classmethod
-    def from_config(cls, path: Path | None = None, *, cutoff_hz: float | None = None,
-                    **changes: Any) -> "PoseOptions":
-        """Packaged defaults, then the TOML file at `path`, then the given non-None options.
-
-        Values from the file are checked naming the file, options naming the option
-        (`--cutoff-hz`, `--slow-motion`, `--start`, `--end`); InputError on the first problem.
-        """
-        config = load_toml(path)
-        options = override(
-            build(cls, config["pose"]), foreground=build(ForegroundConfig, config["foreground"]),
-            kinematics=build(kinematics.KinematicsConfig, config["kinematics"]))
-        _check_values(options, path)
-        given = {k: v for k, v in changes.items() if v is not None}
-        options = override(options, **given)
-        if cutoff_hz is not None:
-            options = replace(options, kinematics=replace(options.kinematics, cutoff_hz=cutoff_hz))
-            given["cutoff_hz"] = cutoff_hz
-        _check_values(options, None, given)
-        return options
-
-
-# Option checks: field -> (command-line option, test, what the value must be).
-OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
-    "cutoff_hz": ("--cutoff-hz", lambda v: math.isfinite(v) and v > 0,
-                  "positive and finite (Hz)"),
-    "slow_motion": ("--slow-motion", lambda v: math.isfinite(v) and v > 0,
-                    "positive and finite"),
-    "handedness": ("--left-handed/--right-handed", lambda v: v in ("auto", "right", "left"),
-                   '"auto", "right" or "left"'),
-    "start_frame": ("--start", lambda v: v >= 0, "a frame number >= 0"),
-    "min_detection_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "min_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "crop_margin": ("", lambda v: v >= 0, ">= 0"),
-    "foreground_every": ("", lambda v: v >= 1, ">= 1"),
-    "min_crop_px": ("", lambda v: v > 0, "> 0"),
-    "max_side_px": ("", lambda v: v >= 64, ">= 64"),
-    "hampel_window": ("", lambda v: v >= 1, ">= 1"),
-    "max_gap_frames": ("", lambda v: v >= 0, ">= 0"),
-    "filter_order": ("", lambda v: 1 <= v <= 8, "in [1, 8]"),
-}
-
-
-def _check_values(options: PoseOptions, path: Path | None,
-                  given: dict[str, Any] | None = None) -> None:
-    """InputError naming the file (`given` None) or the option of the first bad value."""
-    values = {**asdict(options.kinematics), **asdict(options)}
-    for name, (option, test, must_be) in OPTION_CHECKS.items():
-        if given is None and not test(values[name]):
-            raise InputError(path, f"{name} must be {must_be}, got {values[name]!r}")
-        if given is not None and name in given and not test(values[name]):
-            raise InputError(option, f"must be {must_be}, got {values[name]!r}")
-    end = options.end_frame
-    if given is not None and end is not None and end <= options.start_frame:
-        raise InputError("--end", f"must be after --start ({options.start_frame}), got {end}")
-
-
-def check_cutoff(options: PoseOptions, fps: float, path: str | Path) -> None:
-    """InputError unless the low-pass cutoff is below the Nyquist frequency of `fps`."""
-    nyquist_hz = fps / 2
-    if options.kinematics.cutoff_hz >= nyquist_hz:
-        real = " in real time" if options.slow_motion != 1 else ""
-        raise InputError(path, f"cutoff_hz {options.kinematics.cutoff_hz:g} Hz is at or above "
-                               f"the Nyquist frequency {nyquist_hz:g} Hz of this clip "
-                               f"({fps:g} fps{real}): give a lower --cutoff-hz or "
-                               f"[kinematics] cutoff_hz")
 
 
 @dataclass(frozen=True)
@@ -205,13 +121,48 @@ def warm_imports(modules: tuple[str, ...] = ("scipy.signal",)) -> threading.Thre
 
 def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
                      progress: bool = False) -> PoseRun:
-    """Run foreground extraction and BlazePose over a clip; InputError if no person is found."""
-    warm_imports()
+    """Run foreground extraction and BlazePose over a clip; InputError if no person is found.
+
+    A clip longer than a chunk (`options.chunks`) runs in chunks on worker processes
+    (`tennis_coach.pose.chunked`); a shorter one in this process, as one run."""
     info = probe(path)
     check_cutoff(options, info.fps * options.slow_motion, path)
     if info.n_frames and options.start_frame >= info.n_frames:
         raise InputError(path, f"--start {options.start_frame} is past the clip's last frame "
                                f"({info.n_frames - 1})")
+    chunks, workers = chunk_plan(info, options)
+    if len(chunks) > 1:  # before any thread starts: the workers are forked
+        raw = run_chunks(path, info, options, chunks, workers, read_raw_pose, progress,
+                         FRAME_LISTENERS)
+        return pose_run(raw, info, path)
+    warm_imports()
+    return pose_run(read_raw_pose(path, info, options, progress), info, path)
+
+
+def chunk_plan(info: Any, options: PoseOptions) -> tuple[list[Chunk], int]:
+    """The chunks of the frames `options` selects (one for a short clip, none for a clip whose
+    length the header does not give), and the worker processes to run them on."""
+    workers = effective_workers(options.chunks.workers)
+    if not info.n_frames:
+        return [], workers
+    end = min(options.end_frame or info.n_frames, info.n_frames)
+    return plan_chunks(options.start_frame, end, options.chunks, workers,
+                       to_end=end == info.n_frames), workers
+
+
+def release_chunks(path: str | Path, options: PoseOptions) -> None:
+    """Remove a long clip's finished chunks from the cache once the command that needed them
+    is complete (unless `chunks.keep_cache`)."""
+    if options.chunks.keep_cache or Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
+        return
+    if len(chunk_plan(probe(path), options)[0]) > 1:
+        ChunkCache(options.chunks.cache_root(), path, options).remove()
+
+
+def read_raw_pose(path: str | Path, info: Any, options: PoseOptions, progress: bool = False,
+                  listeners: list[Callable[[int, int | None], None]] | None = None) -> RawPose:
+    """Foreground and BlazePose over frames [start_frame, end_frame) of a clip, with a fresh
+    pose model (`pose_model`); `listeners` (default `FRAME_LISTENERS`) hear each frame read."""
     frames = prefetch(iter_frames(path, options.start_frame, options.end_frame,
                                   options.max_side_px))
     first = list(islice(frames, PRIME_FRAMES))  # the reader raises if there is no frame
@@ -258,20 +209,26 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
             times.append(frame.time_s)
             indices.append(frame.index)
             bar.update(1)
-            for listener in FRAME_LISTENERS:
+            for listener in FRAME_LISTENERS if listeners is None else listeners:
                 listener(n + 1, total)
     bar.close()
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
-    world_xyz = np.array(world)
-    skeleton, vfr = _to_sequence(raw, np.array(times), np.array(indices), info, str(path),
+    boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
+    return RawPose(raw, np.array(world), np.array(times), np.array(indices), boxes_px,
+                   np.array(used_crop), np.array(fg_ms), elapsed)
+
+
+def pose_run(raw: RawPose, info: Any, path: str | Path) -> PoseRun:
+    """The `PoseRun` of a clip's raw pose; InputError if no person is found in any frame."""
+    world_xyz = raw.world_xyz
+    skeleton, vfr = _to_sequence(raw.landmarks, raw.times_s, raw.frame_index, info, str(path),
                                  world_xyz if np.isfinite(world_xyz).any() else None)
     if not skeleton.detected().any():
         raise InputError(path, "no person detected in any frame")
-    boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
-    return PoseRun(skeleton, boxes_px, np.array(used_crop), np.array(fg_ms), len(raw),
-                   elapsed, vfr)
+    return PoseRun(skeleton, raw.boxes_px, raw.used_crop, raw.foreground_ms,
+                   len(raw.landmarks), raw.elapsed_s, vfr)
 
 
 def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],
