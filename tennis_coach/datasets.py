@@ -34,6 +34,9 @@ KEYPOINT_SUFFIXES = {".json", ".csv"}
 # 2: the skeletons keep BlazePose's 3D world landmarks (entries of format 1 lack them: not read);
 # 3: a pose whose hips lie outside the crop it ran on is dropped (`pipeline.hips_in_crop`)
 POSE_CACHE_FORMAT = 3
+# Pose options added after the cache format: left out of the key at these defaults, so the keys
+# of the clips posed before them stay valid (their results are the same).
+KEY_NEUTRAL_DEFAULTS = {"player": "auto"}
 
 
 @dataclass(frozen=True)
@@ -119,8 +122,9 @@ def pose_cache_path(path: Path, cache_dir: Path, options: Any = None) -> Path:
     from tennis_coach.pipeline import PoseOptions
 
     content = hashlib.sha1(path.read_bytes()).hexdigest()
-    settings = json.dumps({**asdict(options or PoseOptions()), "format": POSE_CACHE_FORMAT},
-                          sort_keys=True, default=str)
+    values = {k: v for k, v in asdict(options or PoseOptions()).items()
+              if KEY_NEUTRAL_DEFAULTS.get(k, ...) != v}  # options added later: old keys kept
+    settings = json.dumps({**values, "format": POSE_CACHE_FORMAT}, sort_keys=True, default=str)
     return cache_dir / "pose" / f"{content}-{hashlib.sha1(settings.encode()).hexdigest()[:12]}.json"
 
 

@@ -1,9 +1,7 @@
-"""Video -> foreground -> pose -> skeleton sequence, and the `pose` and `demo` commands.
-
-`extract_skeleton(path)` is the Python entry point: it returns a `PoseRun` with the raw
-`SkeletonSequence` (full-frame pixels), the player boxes and timings. `pose_outputs` turns a
-skeleton (from video or from a keypoint file) into cleaned keypoints, angles and files.
-"""
+"""Video -> foreground -> pose -> skeleton sequence. `extract_skeleton(path)` returns a `PoseRun`
+with the raw `SkeletonSequence` (full-frame pixels), the player boxes and timings; a small player
+(filmed from afar) is found by `tennis_coach.small_player`. `angles_from_skeleton` cleans a
+skeleton (from video or from a keypoint file) and gives its angles."""
 
 from __future__ import annotations
 
@@ -26,13 +24,14 @@ from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig, RegionGrower
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
+from tennis_coach.small_player import PLAYERS, run_if_small
 from tennis_coach.video import iter_frames, prefetch, probe
 
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 CROP_HIP_TOLERANCE = 0.25  # hips this far outside the crop (x its side): not the player's pose
 PRIME_FRAMES = 15  # frames read ahead to start the background model
-# Called with (frames read, total or None) as the pose model reads a clip: the web app's
-# progress bars listen here (tennis_coach/web/task.py); the terminal has its tqdm bar.
+# Called with (frames read, total or None) as the pose model reads a clip: the web app's progress
+# bars listen here (tennis_coach/web/task.py); the terminal has its tqdm bar.
 FRAME_LISTENERS: list[Callable[[int, int | None], None]] = []
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
@@ -53,6 +52,7 @@ class PoseOptions:
     slow_motion: float = 1.0  # the clip plays this many times slower than real time
     start_frame: int = 0
     end_frame: int | None = None
+    player: str = "auto"  # near|far: follow that player on an upscaled crop (not in the cache key)
     foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
     kinematics: kinematics.KinematicsConfig = field(default_factory=kinematics.KinematicsConfig)
 
@@ -87,6 +87,7 @@ OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
     "handedness": ("--left-handed/--right-handed", lambda v: v in ("auto", "right", "left"),
                    '"auto", "right" or "left"'),
     "start_frame": ("--start", lambda v: v >= 0, "a frame number >= 0"),
+    "player": ("--player", lambda v: v in PLAYERS, '"auto", "near" or "far"'),
     "min_detection_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "min_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "crop_margin": ("", lambda v: v >= 0, ">= 0"),
@@ -135,6 +136,7 @@ class PoseRun:
     n_frames: int
     elapsed_s: float
     variable_frame_rate: bool
+    player: str = ""  # the small player followed and why ("": the full-size path)
 
     @property
     def detection_rate(self) -> float:
@@ -261,6 +263,9 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
             for listener in FRAME_LISTENERS:
                 listener(n + 1, total)
     bar.close()
+    far = run_if_small(path, options, np.array(landmarks), pose_model)  # a player filmed afar
+    if far is not None:
+        landmarks, world, boxes, used_crop, fg_ms, times, indices = far.lists()
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
@@ -271,7 +276,7 @@ def extract_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),
         raise InputError(path, "no person detected in any frame")
     boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
     return PoseRun(skeleton, boxes_px, np.array(used_crop), np.array(fg_ms), len(raw),
-                   elapsed, vfr)
+                   elapsed, vfr, far.player if far else "")
 
 
 def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],
@@ -327,7 +332,6 @@ def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info
     return timed.replace(fps=1.0 / float(np.median(np.diff(times_s)))), True
 
 
-# ----- the `pose` command ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class PoseResult:
     """Cleaned skeleton and angles of one clip, with the hitting side."""
