@@ -42,6 +42,10 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
                              "auto: the factor the ball's fall gives")
     parser.add_argument("--no-crop", action="store_true",
                         help="run the pose model on full frames instead of the player crop")
+    parser.add_argument("--player", choices=["auto", "near", "far"], default=None,
+                        help="near: follow the near player on an upscaled crop (filmed from afar, e.g. from '
+                             'behind the baseline among line judges); far: the far player; auto: '
+                             'the near player when the player found is small (default)")
     parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
     parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
 
@@ -152,6 +156,10 @@ def _build_parser() -> argparse.ArgumentParser:
                               "contact train`)")
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
+    analyze.add_argument("--player", choices=["auto", "near", "far"], default=None,
+                         help="near: follow the near player on an upscaled crop (filmed from afar, e.g. from '
+                             'behind the baseline among line judges); far: the far player; auto: '
+                             'the near player when the player found is small (default)")
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
     analyze.add_argument("--reference", type=Path, default=None,
                          help="expert reference library (default: the shipped strokes7 experts)")

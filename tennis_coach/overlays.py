@@ -8,8 +8,9 @@ as gaps (`OverlayScan.dropped`) and warns, instead of analysing a frozen or dimm
 Per frame, on a small grey copy: the mean grey level (a frame darker than `dim_ratio` x the
 clip's bright level, its 90th percentile, is dimmed) and whether the frame repeats the one
 before (`repeat_level`: nearly every pixel within a grey level or two). A single repeat is
-common (a 25 fps source stored at 50 fps repeats every other frame); a run of at least
-`paused_frames` repeats is a pause.
+common (a 25 fps source stored at 50 fps repeats every other frame), and a player standing
+still before a static camera can repeat a few frames; repeats in a row lasting `paused_s`
+(by the frames' times) are a pause.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ BRIGHT_PERCENTILE = 90  # the clip's bright level: this percentile of its frames
 class OverlayConfig:
     dim_ratio: float = 0.85  # dimmed: mean grey below this share of the clip's bright level
     repeat_level: float = 2.0  # repeated: 99.5 % of pixels within this many grey levels
-    paused_frames: int = 8  # this many repeats in a row: the recording was paused
+    paused_s: float = 1.0  # repeats in a row for this long: the recording was paused
 
 
 @dataclass(frozen=True)
@@ -60,9 +61,11 @@ class OverlayScanner:
         self._previous: np.ndarray | None = None
         self._means: list[float] = []
         self._repeats: list[bool] = []
+        self._times_s: list[float] = []
 
-    def add(self, image_bgr: np.ndarray) -> None:
-        """Measure one frame."""
+    def add(self, image_bgr: np.ndarray, time_s: float) -> None:
+        """Measure one frame, shown at `time_s`."""
+        self._times_s.append(time_s)
         height = max(1, round(image_bgr.shape[0] * SCAN_WIDTH_PX / image_bgr.shape[1]))
         small = cv2.cvtColor(cv2.resize(image_bgr, (SCAN_WIDTH_PX, height),
                                         interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
@@ -78,19 +81,19 @@ class OverlayScanner:
         repeated = np.array(self._repeats, bool)
         bright = np.percentile(means, BRIGHT_PERCENTILE) if len(means) else 0.0
         dimmed = means < self.config.dim_ratio * bright
-        return OverlayScan(means, repeated, dimmed,
-                           paused_runs(repeated, self.config.paused_frames))
+        paused = paused_runs(repeated, np.array(self._times_s, float), self.config.paused_s)
+        return OverlayScan(means, repeated, dimmed, paused)
 
 
-def paused_runs(repeated: np.ndarray, min_run: int) -> np.ndarray:
-    """True over every run of at least `min_run` repeated frames, and the frame each repeats."""
+def paused_runs(repeated: np.ndarray, times_s: np.ndarray, min_s: float) -> np.ndarray:
+    """True over every run of repeated frames (with the frame they repeat) lasting `min_s`."""
     paused = np.zeros(len(repeated), bool)
     start = None
     for k, value in enumerate(np.append(repeated, False)):
         if value and start is None:
-            start = k
+            start = max(k - 1, 0)
         elif not value and start is not None:
-            if k - start >= min_run:
-                paused[max(start - 1, 0):k] = True
+            if times_s[k - 1] - times_s[start] >= min_s:
+                paused[start:k] = True
             start = None
     return paused

@@ -30,6 +30,8 @@ from tennis_coach.video import Frame, iter_frames, probe
 SMALL_BODY_PX = 130  # a skeleton shorter than this (median, processed pixels): a small player
 MIN_DETECTED_SHARE = 0.5  # a skeleton in fewer frames than this share: look for a small player
 HIP_REACH = 0.6  # hips farther than this (x the player's height) from their box: someone else
+HEIGHT_FRAMES = 15  # the player's height: the median of the last skeletons' heights
+RESIZE_SHARE = 0.25  # the crop is made anew when the player's height changed by this share
 PLAYERS = ("auto", "near", "far")
 _HIPS = [BLAZEPOSE_LANDMARKS.index("left_hip"), BLAZEPOSE_LANDMARKS.index("right_hip")]
 
@@ -134,7 +136,7 @@ def _scan(frames: Callable[[], Iterator[Frame]], n_frames_hint: int, config: Sea
     every = max(1, n_frames_hint // (2 * config.background_frames))
     samples: list[tuple[int, np.ndarray]] = []
     for n, frame in enumerate(frames()):
-        scanner.add(frame.image)
+        scanner.add(frame.image, frame.time_s)
         if n % every == 0:
             samples.append((n, to_lab(frame.image, config.work_width_px)))
     scan = scanner.result()
@@ -156,28 +158,21 @@ def _blobs(frames: Callable[[], Iterator[Frame]], background: np.ndarray, droppe
     return blobs, heat, scale
 
 
-def _pose_on_track(frames: Callable[[], Iterator[Frame]], pose: object, track: PlayerTrack,
+def _pose_on_track(frames: Callable[[], Iterator[Frame]], pose: Any, track: PlayerTrack,
                    scan: OverlayScan, search_ms: np.ndarray, config: SearchConfig
                    ) -> SmallPlayerRun:
     """Third read: BlazePose on the upscaled crop around the player, frame by frame."""
     landmarks, world, boxes, used, times, indices = [], [], [], [], [], []
-    crop = None
-    last_skeleton_box = None
+    follower = _Follower(track, config)
     for n, frame in enumerate(frames()):
         points, world_xyz, box = np.full((33, 3), np.nan), np.full((33, 3), np.nan), None
         if not scan.dropped[n] and np.isfinite(track.boxes_px[n]).all():
-            if crop is None:
-                crop = UpscaledCrop((frame.image.shape[1], frame.image.shape[0]),
-                                    track.height_px, config)
-            box = tuple(track.boxes_px[n]) if track.seen[n] or last_skeleton_box is None \
-                else last_skeleton_box
-            crop.update(box)
+            box, crop = follower.crop_for(n, frame.image.shape)
             found = pose.process(crop.image(frame.image))
-            if found is not None and _on_player(crop.to_frame(found.points), box,
-                                                track.height_px):
+            if found is not None and follower.accept(crop.to_frame(found.points), box):
                 points = crop.to_frame(found.points)
                 world_xyz = found.world_xyz if found.world_xyz is not None else world_xyz
-        last_skeleton_box = _skeleton_box(points) or (last_skeleton_box if box else None)
+        follower.saw(points)
         landmarks.append(points)
         world.append(world_xyz)
         boxes.append(box or (np.nan,) * 4)
@@ -186,14 +181,53 @@ def _pose_on_track(frames: Callable[[], Iterator[Frame]], pose: object, track: P
         indices.append(frame.index)
     return SmallPlayerRun(np.array(landmarks), np.array(world), np.array(boxes, float),
                           np.array(used), np.array(times), np.array(indices), scan, track,
-                          search_ms, crop.upscale if crop else 1.0)
+                          search_ms, follower.crop.upscale if follower.crop else 1.0)
 
 
-def _on_player(points: np.ndarray, box: tuple[float, ...], height_px: float) -> bool:
-    """Whether the hips of the landmarks (frame pixels) lie near the player's box."""
-    hips = points[_HIPS, :2].mean(axis=0)
-    pad = HIP_REACH * height_px
-    return bool(box[0] - pad <= hips[0] <= box[2] + pad and box[1] - pad <= hips[1] <= box[3] + pad)
+class _Follower:
+    """Where the crop goes: around the last skeleton while it stays with the moving person
+    the track follows, else around the track's box; its size from the skeleton's height once
+    there is one (the moving blob can be only the part of the player that moved)."""
+
+    def __init__(self, track: PlayerTrack, config: SearchConfig):
+        self.track, self.config = track, config
+        self.height_px = max(track.height_px, config.min_player_px)
+        self.heights: list[float] = []
+        self.skeleton_box: tuple[float, float, float, float] | None = None
+        self.crop: UpscaledCrop | None = None
+
+    def crop_for(self, n: int, shape: tuple[int, ...]
+                 ) -> tuple[tuple[float, float, float, float], UpscaledCrop]:
+        """The player's box in frame `n` and the crop around it."""
+        box = tuple(self.track.boxes_px[n])
+        if self.skeleton_box is not None and not (
+                self.track.seen[n] and not _near(self.skeleton_box, box, self.height_px)):
+            box = self.skeleton_box
+        if self.crop is None or abs(self.crop.height_px / self.height_px - 1) > RESIZE_SHARE:
+            self.crop = UpscaledCrop((shape[1], shape[0]), self.height_px, self.config)
+        self.crop.update(box)
+        return box, self.crop
+
+    def accept(self, points: np.ndarray, box: tuple[float, ...]) -> bool:
+        """Whether the hips of the landmarks (frame pixels) lie near the player's box."""
+        hips = points[_HIPS, :2].mean(axis=0)
+        pad = HIP_REACH * self.height_px
+        return bool(box[0] - pad <= hips[0] <= box[2] + pad and
+                    box[1] - pad <= hips[1] <= box[3] + pad)
+
+    def saw(self, points: np.ndarray) -> None:
+        """Remember the frame's skeleton (NaN: none) and the player's height it gives."""
+        self.skeleton_box = _skeleton_box(points)
+        if self.skeleton_box is not None:
+            self.heights = self.heights[-(HEIGHT_FRAMES - 1):] + [
+                self.skeleton_box[3] - self.skeleton_box[1]]
+            self.height_px = max(float(np.median(self.heights)), self.config.min_player_px)
+
+
+def _near(a: tuple[float, ...], b: tuple[float, ...], height_px: float) -> bool:
+    """Whether the centres of boxes a and b are within `height_px` of each other."""
+    return bool(np.hypot((a[0] + a[2] - b[0] - b[2]) / 2, (a[1] + a[3] - b[1] - b[3]) / 2)
+                <= height_px)
 
 
 def _skeleton_box(points: np.ndarray, min_visibility: float = 0.5

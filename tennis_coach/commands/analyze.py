@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> None:
     auto = args.slow_motion == "auto"
     options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
                                       slow_motion=None if auto else args.slow_motion,
-                                      handedness=args.handedness)
+                                      handedness=args.handedness, player=args.player)
     correction = None if args.no_correction else load_correction_config(
         args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,

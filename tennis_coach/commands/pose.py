@@ -34,6 +34,7 @@ def run(args: argparse.Namespace) -> None:
         handedness=args.handedness,
         slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
         use_crop=False if args.no_crop else None,
+        player=args.player,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")
@@ -131,6 +132,7 @@ def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -
             "foreground_ms_median": (round(float(np.median(run.foreground_ms)), 3)
                                      if run.foreground_ms.size else None),
             "variable_frame_rate": run.variable_frame_rate,
+            "player_followed": run.player or "the player found by region growing (full size)",
         })
     return summary
 

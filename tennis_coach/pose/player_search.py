@@ -42,6 +42,7 @@ class SearchConfig:
     background_frames: int = 48  # frames sampled over the clip for the median background
     reach: float = 0.8  # a blob this far from the player's box (x their height) is someone else
     target_body_px: int = 256  # the player's height in the crop BlazePose sees
+    min_player_px: float = 48.0  # the crop is made for a player at least this tall
     crop_margin: float = 0.35  # crop side = player height x (1 + 2 x margin)
     max_upscale: float = 6.0
 
@@ -165,6 +166,7 @@ class UpscaledCrop:
     def __init__(self, frame_size: tuple[int, int], height_px: float,
                  config: SearchConfig = SearchConfig()):
         self.frame_size = frame_size
+        self.height_px = height_px
         self.side_px = height_px * (1 + 2 * config.crop_margin)
         self.upscale = float(np.clip(config.target_body_px / max(height_px, 1.0), 1.0,
                                      config.max_upscale))
