@@ -24,6 +24,9 @@ from tennis_coach.errors import LOGGER, InputError
 EXIT_INPUT_ERROR = 2
 EXIT_INTERNAL_ERROR = 1
 DEBUG_HELP = "show the traceback of an error"
+PLAYER_HELP = ("near: the near player on an upscaled crop (filmed from afar, among line judges "
+               "and ball kids); far: the far player; auto: the near player when the player "
+               "found is small (default)")
 QUIET_HELP = "print nothing but errors (no progress bar, summary or warnings)"
 
 
@@ -43,9 +46,7 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-crop", action="store_true",
                         help="run the pose model on full frames instead of the player crop")
     parser.add_argument("--player", choices=["auto", "near", "far"], default=None,
-                        help="near: follow the near player on an upscaled crop (filmed from afar, e.g. from '
-                             'behind the baseline among line judges); far: the far player; auto: '
-                             'the near player when the player found is small (default)")
+                        help=PLAYER_HELP)
     parser.add_argument("--video", action="store_true", help="also write an annotated MP4")
     parser.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
 
@@ -157,9 +158,7 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--no-crop", action="store_true",
                          help="run the pose model on full frames instead of the player crop")
     analyze.add_argument("--player", choices=["auto", "near", "far"], default=None,
-                         help="near: follow the near player on an upscaled crop (filmed from afar, e.g. from '
-                             'behind the baseline among line judges); far: the far player; auto: '
-                             'the near player when the player found is small (default)")
+                         help=PLAYER_HELP)
     analyze.add_argument("--config", type=Path, default=None, help="TOML file overriding defaults")
     analyze.add_argument("--reference", type=Path, default=None,
                          help="expert reference library (default: the shipped strokes7 experts)")

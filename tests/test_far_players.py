@@ -41,7 +41,7 @@ def far_scene(tmp_path_factory) -> tuple[Path, np.ndarray]:
     """A rendered forehand, the player 95 px tall at the bottom of a wide view, with two rendered
     people standing still (one as tall, one half as tall); the clip and the player's true hips
     (T, 2) px."""
-    params = StrokeParams(duration_s=2.0, size=(640, 480), figure_height=0.7)
+    params = StrokeParams(duration_s=1.2, size=(640, 480), figure_height=0.7)
     stroke = render_stroke(params)
     still = render_stroke(replace(params, swing_scale=0.0, knee_scale=0.0, racket=False,
                                   duration_s=0.1, seed=3))
