@@ -89,7 +89,9 @@ def broadcast() -> dict:
         kept = ~scan.dropped
         dimmed = scan.dimmed
         row = {"frames": int(after.n_frames), "dimmed": int(dimmed.sum()),
-               "paused": int((scan.paused & ~dimmed).sum()), "player": after.player}
+               "paused": int((scan.paused & ~dimmed).sum()), "player": after.player,
+               "pose_s": {"before": None if isinstance(before, Exception) else before.elapsed_s,
+                          "after": after.elapsed_s}}
         for name, run in (("before", before), ("after", after)):
             found = (np.zeros(len(kept), bool) if isinstance(run, Exception)
                      else on_player(run.skeleton, boxes, height))
