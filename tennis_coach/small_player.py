@@ -122,15 +122,15 @@ def search(path: str | Path, side: str, start_frame: int, end_frame: int | None,
     def frames() -> Iterator[Frame]:
         return iter_frames(path, start_frame, end_frame, max_side_px)
 
-    scan, background, _ = _scan(frames, probe(path).n_frames, config)
-    blobs, heat, scale = _blobs(frames, background, scan.dropped, config)
     info = probe(path)
+    scan, background = _scan(frames, info.n_frames, config)
+    blobs, heat, scale = _blobs(frames, background, scan.dropped, config)
     return (scan, follow_player(blobs, heat, ~scan.dropped, side, scale, config),
             min(1.0, max_side_px / max(info.width, info.height)))
 
 
 def _scan(frames: Callable[[], Iterator[Frame]], n_frames_hint: int, config: SearchConfig
-          ) -> tuple[OverlayScan, np.ndarray, int]:
+          ) -> tuple[OverlayScan, np.ndarray]:
     """First read: the overlay scan and the median background of frames not dropped."""
     scanner = OverlayScanner()
     every = max(1, n_frames_hint // (2 * config.background_frames))
@@ -142,7 +142,7 @@ def _scan(frames: Callable[[], Iterator[Frame]], n_frames_hint: int, config: Sea
     scan = scanner.result()
     kept = [lab for n, lab in samples if not scan.dropped[n]] or [lab for _, lab in samples]
     step = max(1, len(kept) // config.background_frames)
-    return scan, np.median(np.stack(kept[::step]), axis=0), len(scan.dropped)
+    return scan, np.median(np.stack(kept[::step]), axis=0)
 
 
 def _blobs(frames: Callable[[], Iterator[Frame]], background: np.ndarray, dropped: np.ndarray,
