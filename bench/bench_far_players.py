@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -161,7 +162,8 @@ def identity() -> dict:
     out = {}
     for clip in strokes7_clips(3):
         cached = load_keypoints(pose_cache_path(clip, CACHE))
-        now = extract_skeleton(clip).skeleton
+        with tempfile.TemporaryDirectory() as tmp:  # through the cache's file format (rounding)
+            now = load_keypoints(extract_skeleton(clip).skeleton.save(Path(tmp) / "now.json"))
         same = np.array_equal(np.nan_to_num(cached.points, nan=-1.0),
                               np.nan_to_num(now.points, nan=-1.0))
         out[f"{clip.parent.name}/{clip.name}"] = {
