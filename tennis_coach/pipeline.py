@@ -1,9 +1,7 @@
-"""Video -> foreground -> pose -> skeleton sequence, and the `pose` and `demo` commands.
-
-`extract_skeleton(path)` is the Python entry point: it returns a `PoseRun` with the raw
-`SkeletonSequence` (full-frame pixels), the player boxes and timings. `pose_outputs` turns a
-skeleton (from video or from a keypoint file) into cleaned keypoints, angles and files.
-"""
+"""Video -> foreground -> pose -> skeleton sequence. `extract_skeleton(path)` returns a `PoseRun`
+with the raw `SkeletonSequence` (full-frame pixels), the player boxes and timings; a small player
+(filmed from afar) is found by `tennis_coach.small_player`. `angles_from_skeleton` cleans a
+skeleton (from video or from a keypoint file) and gives its angles."""
 
 from __future__ import annotations
 
@@ -27,13 +25,14 @@ from tennis_coach.pose.chunks import Chunk, ChunkCache, RawPose, plan_chunks
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.pose_options import PoseOptions, check_cutoff
+from tennis_coach.small_player import run_if_small
 from tennis_coach.video import iter_frames, prefetch, probe
 
 KEYPOINT_SUFFIXES = {".json", ".csv"}
 CROP_HIP_TOLERANCE = 0.25  # hips this far outside the crop (x its side): not the player's pose
 PRIME_FRAMES = 15  # frames read ahead to start the background model
-# Called with (frames read, total or None) as the pose model reads a clip: the web app's
-# progress bars listen here (tennis_coach/web/task.py); the terminal has its tqdm bar.
+# Called with (frames read, total or None) as the pose model reads a clip: the web app's progress
+# bars listen here (tennis_coach/web/task.py); the terminal has its tqdm bar.
 FRAME_LISTENERS: list[Callable[[int, int | None], None]] = []
 SEED_MIN_VISIBILITY = 0.5
 ALREADY_CLEANED = "input already cleaned (its file says so): not cleaned again"
@@ -51,6 +50,7 @@ class PoseRun:
     n_frames: int
     elapsed_s: float
     variable_frame_rate: bool
+    player: str = ""  # the small player followed and why ("": the full-size path)
 
     @property
     def detection_rate(self) -> float:
@@ -212,12 +212,15 @@ def read_raw_pose(path: str | Path, info: Any, options: PoseOptions, progress: b
             for listener in FRAME_LISTENERS if listeners is None else listeners:
                 listener(n + 1, total)
     bar.close()
+    far = run_if_small(path, options, np.array(landmarks), pose_model)  # a player filmed afar
+    if far is not None:
+        landmarks, world, boxes, used_crop, fg_ms, times, indices = far.lists()
     elapsed = time.perf_counter() - started
     raw = np.array(landmarks)
     raw[..., :2] /= scale  # back to original pixels
     boxes_px = (np.array(boxes, float) / scale if boxes else np.full((len(raw), 4), np.nan))
     return RawPose(raw, np.array(world), np.array(times), np.array(indices), boxes_px,
-                   np.array(used_crop), np.array(fg_ms), elapsed)
+                   np.array(used_crop), np.array(fg_ms), elapsed, far.player if far else "")
 
 
 def pose_run(raw: RawPose, info: Any, path: str | Path) -> PoseRun:
@@ -228,7 +231,7 @@ def pose_run(raw: RawPose, info: Any, path: str | Path) -> PoseRun:
     if not skeleton.detected().any():
         raise InputError(path, "no person detected in any frame")
     return PoseRun(skeleton, raw.boxes_px, raw.used_crop, raw.foreground_ms,
-                   len(raw.landmarks), raw.elapsed_s, vfr)
+                   len(raw.landmarks), raw.elapsed_s, vfr, raw.player)
 
 
 def hips_in_crop(landmarks: np.ndarray, crop: tuple[int, int, int, int],
@@ -284,7 +287,6 @@ def _to_sequence(raw: np.ndarray, times_s: np.ndarray, indices: np.ndarray, info
     return timed.replace(fps=1.0 / float(np.median(np.diff(times_s)))), True
 
 
-# ----- the `pose` command ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class PoseResult:
     """Cleaned skeleton and angles of one clip, with the hitting side."""

@@ -16,6 +16,7 @@ from tennis_coach.config import build, load_toml, override
 from tennis_coach.errors import InputError
 from tennis_coach.foreground import ForegroundConfig
 from tennis_coach.pose.chunks import ChunkOptions
+from tennis_coach.small_player import PLAYERS
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class PoseOptions:
     slow_motion: float = 1.0  # the clip plays this many times slower than real time
     start_frame: int = 0
     end_frame: int | None = None
+    player: str = "auto"  # near|far: follow that player on an upscaled crop (not in the cache key)
     foreground: ForegroundConfig = field(default_factory=ForegroundConfig)
     kinematics: kinematics.KinematicsConfig = field(default_factory=kinematics.KinematicsConfig)
     chunks: ChunkOptions = field(default_factory=ChunkOptions)  # a long clip's chunks
@@ -74,6 +76,7 @@ OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
     "handedness": ("--left-handed/--right-handed", lambda v: v in ("auto", "right", "left"),
                    '"auto", "right" or "left"'),
     "start_frame": ("--start", lambda v: v >= 0, "a frame number >= 0"),
+    "player": ("--player", lambda v: v in PLAYERS, '"auto", "near" or "far"'),
     "min_detection_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "min_confidence": ("", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "crop_margin": ("", lambda v: v >= 0, ">= 0"),

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> None:
         handedness=args.handedness,
         slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
         use_crop=False if args.no_crop else None,
-        workers=args.workers, keep_cache=args.keep_cache or None,
+        player=args.player, workers=args.workers, keep_cache=args.keep_cache or None,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")
@@ -134,6 +134,7 @@ def _summary(clip: Path, result: PoseResult, run: PoseRun | None, files: dict) -
             "foreground_ms_median": (round(float(np.median(run.foreground_ms)), 3)
                                      if run.foreground_ms.size else None),
             "variable_frame_rate": run.variable_frame_rate,
+            "player_followed": run.player or "the player found by region growing (full size)",
         })
     return summary
 

@@ -85,6 +85,7 @@ class RawPose:
     used_crop: np.ndarray  # (T,) the pose came from the player crop
     foreground_ms: np.ndarray  # time of each region-growing call
     elapsed_s: float
+    player: str = ""  # the small player followed and why (`small_player`; "": full-size path)
 
     def to_bytes(self) -> bytes:
         """The arrays as an `.npz` file's bytes."""
@@ -95,8 +96,10 @@ class RawPose:
     @classmethod
     def from_file(cls, path: Path) -> "RawPose":
         with np.load(path) as data:
-            return cls(**{f.name: data[f.name] for f in fields(cls) if f.name != "elapsed_s"},
-                       elapsed_s=float(data["elapsed_s"]))
+            return cls(**{f.name: data[f.name] for f in fields(cls)
+                           if f.name not in ("elapsed_s", "player")},
+                       elapsed_s=float(data["elapsed_s"]),
+                       player=str(data["player"]) if "player" in data else "")
 
 
 def plan_chunks(start: int, end: int, options: ChunkOptions, workers: int,
@@ -135,7 +138,8 @@ def stitch(parts: list[RawPose], chunks: list[Chunk]) -> RawPose:
     return RawPose(landmarks, joined("world_xyz"), joined("times_s"),
                    parts[0].frame_index[0] + np.arange(len(landmarks)), joined("boxes_px"),
                    joined("used_crop"), np.concatenate([part.foreground_ms for part in parts]),
-                   float(sum(part.elapsed_s for part in parts)))
+                   float(sum(part.elapsed_s for part in parts)),
+                   next((part.player for part in parts if part.player), ""))
 
 
 def _own_start_s(before: RawPose, part: RawPose, chunk: Chunk) -> float:
