@@ -48,7 +48,8 @@ from tqdm import tqdm
 
 from tennis_coach.errors import InputError
 from tennis_coach.kinematics import (
-    MIN_GRADIENT_FRAMES, KinematicsConfig, clean, joint_angles, lowpass, mirror, to_right_handed)
+    MIN_GRADIENT_FRAMES, KinematicsConfig, butterworth, clean, joint_angles, lowpass_min_frames,
+    mirror, to_right_handed)
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import JOINT_INDEX
 
@@ -252,9 +253,15 @@ def hip_frame(world_xyz: np.ndarray) -> np.ndarray:
 def smoothed_world(world_xyz: np.ndarray, fps: float, config: KinematicsConfig) -> np.ndarray:
     """Gaps filled over time, then the Butterworth low-pass of `kinematics.clean`."""
     flat = pd.DataFrame(world_xyz.reshape(len(world_xyz), -1))
-    flat = flat.interpolate(limit_direction="both").to_numpy()
-    out = np.column_stack([lowpass(flat[:, k], fps, config.cutoff_hz, config.filter_order)[0]
-                           for k in range(flat.shape[1])]) if len(flat) else flat
+    flat = flat.interpolate(limit_direction="both").to_numpy()  # columns all known or all NaN
+    known = np.isfinite(flat).all(axis=0)
+    out = flat.copy()
+    if known.any() and len(flat) >= lowpass_min_frames(config.filter_order) and (
+            0 < config.cutoff_hz < fps / 2):
+        from scipy.signal import filtfilt  # as `kinematics.lowpass` does, on every column at once
+
+        b, a = butterworth(config.filter_order, config.cutoff_hz / (fps / 2))
+        out[:, known] = filtfilt(b, a, flat[:, known], axis=0)
     return out.reshape(world_xyz.shape)
 
 
