@@ -113,17 +113,25 @@ def run(cmd: list, cache: Path, kill_after_s: float | None = None) -> dict:
     proc = subprocess.Popen(cmd, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     peak_sum = peak_single = 0
-    while proc.poll() is None:
+    cpu_s = None
+    while cpu_s is None:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:  # the command and every process it waited for (pose process, workers)
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            cpu_s = usage.ru_utime + usage.ru_stime
+            break
         sizes = _tree_rss(proc.pid)
         peak_sum, peak_single = max(peak_sum, sum(sizes)), max([peak_single, *sizes])
         if kill_after_s is not None and time.perf_counter() - started > kill_after_s:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+            cpu_s = 0.0
             break
         time.sleep(SAMPLE_S)
     wall_s = time.perf_counter() - started
     _wait_tree_gone(proc.pid)
-    return {"wall_s": round(wall_s, 2), "peak_mb": round(peak_sum / 2**20, 1),
+    return {"wall_s": round(wall_s, 2), "cpu_s": round(cpu_s, 2),
+            "cores_busy": round(cpu_s / wall_s, 2), "peak_mb": round(peak_sum / 2**20, 1),
             "peak_single_mb": round(peak_single / 2**20, 1), "exit": proc.returncode,
             "stderr": proc.stderr.read().decode()[-2000:]}
 

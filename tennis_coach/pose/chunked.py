@@ -45,14 +45,15 @@ def run_chunks(path: str | Path, info: Any, options: Any, chunks: list[Chunk], w
     cache = ChunkCache(options.chunks.cache_root(), path, options)
     cache.open()
     missing = [chunk for chunk in chunks if cache.load(chunk) is None]
-    tracker = _Progress(chunks, missing, progress, Path(path).name, listeners or [])
-    try:
-        if workers > 1 and len(missing) > 1:
-            _run_on_workers((path, info, options, cache, read), missing, tracker, workers)
-        else:
-            _run_here((path, info, options, cache, read), missing, tracker)
-    finally:
-        tracker.close()
+
+    def tracker() -> _Progress:  # made after the workers are forked: tqdm starts a thread
+        return _Progress(chunks, missing, progress, Path(path).name, listeners or [])
+
+    job = (path, info, options, cache, read)
+    if workers > 1 and len(missing) > 1:
+        _run_on_workers(job, missing, tracker, workers)
+    else:
+        _run_here(job, missing, tracker())
     parts = [cache.load(chunk) for chunk in chunks]
     if any(part is None for part in parts):
         raise RuntimeError(f"a finished chunk of {path} is gone from {cache.folder}")
@@ -69,12 +70,15 @@ def _compute(job: tuple, chunk: Chunk, listener: Listener) -> None:
 
 def _run_here(job: tuple, missing: list[Chunk], tracker: "_Progress") -> None:
     """The missing chunks in this process, one after the other."""
-    for chunk in missing:
-        _compute(job, chunk, lambda n, _total, c=chunk: tracker.frames(c.index, n))
-        tracker.done(chunk.index)
+    try:
+        for chunk in missing:
+            _compute(job, chunk, lambda n, _total, c=chunk: tracker.frames(c.index, n))
+            tracker.done(chunk.index)
+    finally:
+        tracker.close()
 
 
-def _run_on_workers(job: tuple, missing: list[Chunk], tracker: "_Progress",
+def _run_on_workers(job: tuple, missing: list[Chunk], tracker: Callable[[], "_Progress"],
                     workers: int) -> None:
     """The missing chunks on `workers` processes; the first worker's error is raised here."""
     context = multiprocessing.get_context(
@@ -88,9 +92,11 @@ def _run_on_workers(job: tuple, missing: list[Chunk], tracker: "_Progress",
     for process in processes:
         tasks.put(None)
         process.start()
+    bar = tracker()
     try:
-        _collect(events, processes, {chunk.index for chunk in missing}, tracker)
+        _collect(events, processes, {chunk.index for chunk in missing}, bar)
     finally:
+        bar.close()
         for process in processes:
             if process.is_alive():
                 process.terminate()
