@@ -16,13 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tennis_coach.correction.warping import AFTER_S, BEFORE_S
 from tennis_coach.pose.skeleton import JOINT_INDEX
 from tennis_coach.pose.sequence import SkeletonSequence
 
 VIEWS = ("front", "side_hitting", "behind", "side_away")
 UNKNOWN = "unknown"
-BEFORE_S = 1.0
-AFTER_S = 0.6
 MIN_FRAMES = 3  # frames with both hips in 3D needed for an estimate
 UP = np.array([0.0, -1.0, 0.0])  # BlazePose's world y points down
 
