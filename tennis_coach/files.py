@@ -7,6 +7,7 @@ Every temporary file of ours is named `.<stem>.tmp.<pid>.<random><suffix>` besid
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import re
 import signal
@@ -22,6 +23,7 @@ from tennis_coach.errors import InputError
 OUTPUT_SUFFIXES = ("keypoints", "raw_keypoints", "angles", "annotated", "summary", "analysis",
                    "report")
 FORBIDDEN_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
+DIGEST_BLOCK_BYTES = 1 << 20
 # mkstemp's 8 random characters; names without a pid come from earlier versions: stale.
 TEMP_NAME = re.compile(r"^\..*\.tmp\.(?:(?P<pid>\d+)\.)?[a-z0-9_]{8}(\.[^.]+)?$")
 
@@ -184,3 +186,12 @@ def _process_alive(pid: int) -> bool:
     except PermissionError:  # another user's live process
         return True
     return True
+
+
+def file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes, read a block at a time."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(DIGEST_BLOCK_BYTES):
+            digest.update(block)
+    return digest.hexdigest()

@@ -16,10 +16,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from tennis_coach.version import __version__
 from tennis_coach.evaluation.roster import RosterEntry
+from tennis_coach.files import file_digest
+from tennis_coach.version import __version__
 
-CHUNK_BYTES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -61,15 +61,6 @@ class ClipTask:
     slow_motion: float | str | None  # a factor, or "auto"
     body_mass_kg: float | None
     body_height_m: float | None = None  # the student's standing height (default: the config's)
-
-
-def file_digest(path: str | Path) -> str:
-    """sha256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while chunk := handle.read(CHUNK_BYTES):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 @lru_cache(maxsize=1)

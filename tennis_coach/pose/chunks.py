@@ -27,10 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from tennis_coach.files import remove_stale_temp_files, write_atomic
+from tennis_coach.files import file_digest, remove_stale_temp_files, write_atomic
 
 CACHE_FORMAT = 1  # bump when a chunk file's content changes meaning
-READ_BYTES = 1 << 20
 # Options that do not change the raw pose (cleaning, side, timing, range, chunking)
 NOT_POSE_OPTIONS = ("kinematics", "handedness", "slow_motion", "start_frame", "end_frame",
                     "chunks")
@@ -160,20 +159,11 @@ def pose_options_key(options: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def content_digest(path: str | Path) -> str:
-    """sha256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(READ_BYTES):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 class ChunkCache:
     """The finished chunks of one clip with one set of pose options."""
 
     def __init__(self, root: Path, clip: str | Path, options: Any):
-        self.folder = Path(root) / f"{content_digest(clip)[:24]}-{pose_options_key(options)}"
+        self.folder = Path(root) / f"{file_digest(clip)[:24]}-{pose_options_key(options)}"
 
     def path(self, chunk: Chunk) -> Path:
         return self.folder / f"{chunk.name}.npz"
