@@ -374,12 +374,11 @@ def _pose_in_child(sender: Any, path: str | Path, options: Any, progress: bool) 
 def _load_models(model: Any, correcting: bool, helpers: tuple[Any, Any] = (None, None)
                  ) -> tuple[Any, Any, Any, Any]:
     """The stroke model, the correction's entry point with its compiled kernel loaded (when
-    `correcting`), and the hand and contact models (`helper_models`)."""
-    from tennis_coach.classify.helpers import helper_models
-    from tennis_coach.classify.model_files import StrokeModel, load_model
+    `correcting`), and the hand and contact models (`models_read_once`: each file read once
+    per process)."""
+    from tennis_coach.classify.helpers import models_read_once
 
-    stroke_model = model if isinstance(model, StrokeModel) else load_model(model)
-    hands, contacts = helper_models(*helpers)
+    stroke_model, hands, contacts = models_read_once(model, *helpers)
     if not correcting:
         return stroke_model, None, hands, contacts
     from tennis_coach.correction.correct import correct_stroke

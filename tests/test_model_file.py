@@ -91,6 +91,23 @@ def test_other_files_get_what_they_are(tmp_path, small_model):
         load_model(old.save(tmp_path / "old.skops"))
 
 
+def test_analyze_reads_a_model_file_once_per_version(tmp_path, small_model):
+    import os
+
+    from tennis_coach.classify.helpers import models_read_once
+
+    path = small_model.save(tmp_path / "m.skops")
+    first = models_read_once(path, False, False)[0]
+    assert models_read_once(str(path), False, False)[0] is first  # the same file: not re-read
+    assert models_read_once(small_model, False, False)[0] is small_model
+    small_model.save(path)
+    os.utime(path, ns=(1, 1))  # a new version of the file, even within the clock's resolution
+    again = models_read_once(path, False, False)[0]
+    assert again is not first and again.classes == first.classes
+    with pytest.raises(InputError, match="model file not found"):
+        models_read_once(tmp_path / "absent.skops", False, False)
+
+
 def test_other_scikit_learn_version_warns(tmp_path, small_model, caplog):
     model = StrokeModel(small_model.estimator, versions={"scikit-learn": "0.1.0"})
     load_model(model.save(tmp_path / "m.skops"))

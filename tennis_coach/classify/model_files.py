@@ -137,25 +137,31 @@ def read_skops(path: Path, kind: type, model_format: str, what: str, retrain: st
         raise InputError(path, f"model file not found ({retrain})")
     if not zipfile.is_zipfile(path):
         raise InputError(path, f"not a readable model file: {_foreign_kind(path)} ({retrain})")
-    try:
-        untrusted = sorted(set(sio.get_untrusted_types(file=path)) - set(TRUSTED_TYPES))
-    except Exception as error:  # skops raises many types on a zip that is not its own
-        raise InputError(path, f"not a readable model file: a zip archive but no skops model "
-                               f"({type(error).__name__}; {retrain})") from None
-    if untrusted:
-        raise InputError(path, f"refused: the file holds types a {what} never has "
-                               f"({', '.join(untrusted[:3])}); {retrain}")
-    try:
+    try:  # skops audits the archive against `TRUSTED_TYPES` before it builds anything
         model = sio.load(path, trusted=list(TRUSTED_TYPES))
-    except Exception as error:  # the archive's content does not fit these library versions
-        raise InputError(path, f"cannot be read with {_versions_text()} "
-                               f"({type(error).__name__}): {retrain}") from None
+    except Exception as error:
+        raise _refusal(sio, path, what, retrain, error) from None
     if not isinstance(model, kind) or model.format != model_format:
         found = getattr(model, "format", type(model).__name__)
         raise InputError(path, f"not a tennis_coach {what} of format {model_format} "
                                f"(found {found}): {retrain}")
     _warn_if_versions_differ(path, model.versions, retrain)
     return model
+
+
+def _refusal(sio: Any, path: Path, what: str, retrain: str, error: Exception) -> InputError:
+    """Why skops would not load `path`: not its archive, types a `what` never has, or content
+    these library versions cannot build."""
+    try:
+        untrusted = sorted(set(sio.get_untrusted_types(file=path)) - set(TRUSTED_TYPES))
+    except Exception as audit_error:  # skops raises many types on a zip that is not its own
+        return InputError(path, f"not a readable model file: a zip archive but no skops model "
+                                f"({type(audit_error).__name__}; {retrain})")
+    if untrusted:
+        return InputError(path, f"refused: the file holds types a {what} never has "
+                                f"({', '.join(untrusted[:3])}); {retrain}")
+    return InputError(path, f"cannot be read with {_versions_text()} "
+                            f"({type(error).__name__}): {retrain}")
 
 
 def _foreign_kind(path: Path) -> str:
