@@ -10,10 +10,12 @@ printed; the fault must be named ("... knee ... straighter than the target, bend
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from tennis_coach.classify.helpers import helper_models
 from tennis_coach.correction.build import expert_windows
 from tennis_coach.correction.reference import ReferenceLibrary, build_library
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, stroke_truth
 
 EXPERT_VARIANTS = [StrokeParams(swing_scale=swing, knee_scale=knee, position=(x, 0.5), seed=k)
                    for k, (swing, knee, x) in enumerate(
@@ -24,10 +26,12 @@ GOOD = StrokeParams(swing_scale=1.0, knee_scale=1.05, seed=11)
 STIFF_KNEES = StrokeParams(swing_scale=1.0, knee_scale=0.0, seed=11)
 
 
+@lru_cache(maxsize=1)
 def demo_library() -> ReferenceLibrary:
-    """The rendered experts' forehand reference (their exact joints, as a club's expert file)."""
+    """The rendered experts' forehand reference (their exact joints, as a club's expert file),
+    built once per process: treat it as read-only."""
     _, contacts = helper_models(False)  # the shipped contact model, loaded once
-    windows = [expert_windows(render_stroke(params).truth, f"rendered expert {k + 1}", "right",
+    windows = [expert_windows(stroke_truth(params), f"rendered expert {k + 1}", "right",
                               contact_model=contacts)["image"]
                for k, params in enumerate(EXPERT_VARIANTS)]
     return build_library({"forehand": windows}, {"name": "rendered experts (demo)"})

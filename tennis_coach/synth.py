@@ -144,6 +144,14 @@ def render_stroke(params: StrokeParams = StrokeParams()) -> SynthClip:
     return SynthClip(frames, truth, masks, angles, background, params)
 
 
+def stroke_truth(params: StrokeParams = StrokeParams()) -> SkeletonSequence:
+    """The joints `render_stroke` draws, without drawing a frame (a keypoint-file clip)."""
+    channels = stroke_channels(params, np.arange(params.n_frames) / params.fps)
+    left = params.handedness == "left"
+    truth = _right_handed_truth(params, channels, mirrored_position=left)
+    return mirror(truth) if left else truth
+
+
 def _right_handed_truth(params: StrokeParams, channels: dict[str, np.ndarray],
                         mirrored_position: bool) -> SkeletonSequence:
     """The right-handed figure's joints in the image, at `position` or its mirror image."""

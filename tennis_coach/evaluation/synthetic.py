@@ -4,7 +4,8 @@ Each student is the rendered forehand of `tennis_coach.synth` with their own swi
 frame and background; "before" keeps the knees nearly straight (the demo's fault) and swings
 short, "after" swings and bends the knees as the rendered experts do. The reference is the
 demo's library of nine rendered experts (`demo.demo_library`), written beside the roster; clips
-are keypoint files (exact joints, no pose model needed) or, with `video=True`, rendered videos.
+are keypoint files (`.truth.json`: exact joints, no pose model needed, nothing drawn) or, with
+`video=True`, rendered videos (with their truth, masks and angles beside them).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import io
 from pathlib import Path
 
 from tennis_coach.files import write_atomic
-from tennis_coach.synth import StrokeParams, render_stroke, write_clip
+from tennis_coach.synth import StrokeParams, render_stroke, stroke_truth, write_clip
 
 # per student: (swing, knee scale) before, (swing, knee scale) after, x position in the frame
 STUDENTS = [((0.6, 0.0), (1.0, 1.0), 0.5), ((0.65, 0.2), (1.05, 1.05), 0.45),
@@ -43,8 +44,13 @@ def write_synthetic_class(folder: str | Path, n_students: int = 3, video: bool =
         for session, (swing, knees) in sessions.items():
             params = StrokeParams(swing_scale=swing, knee_scale=knees, position=(x, 0.5),
                                   seed=20 + k)
-            paths = write_clip(render_stroke(params), folder / student / f"{session}_forehand")
-            clip = paths["video" if video else "truth"].relative_to(folder)
+            stem = folder / student / f"{session}_forehand"
+            if video:
+                clip = write_clip(render_stroke(params), stem)["video"].relative_to(folder)
+            else:
+                stem.parent.mkdir(parents=True, exist_ok=True)
+                truth = stroke_truth(params).save(stem.with_name(stem.name + ".truth.json"))
+                clip = truth.relative_to(folder)
             rows.append({"student": student, "clip": clip.as_posix(), "session": session,
                          "stroke": "forehand", "handedness": "right"})
     return write_roster(folder / ROSTER_NAME, rows)
