@@ -146,7 +146,7 @@ def chunk_plan(info: Any, options: PoseOptions) -> tuple[list[Chunk], int]:
     if not info.n_frames:
         return [], workers
     end = min(options.end_frame or info.n_frames, info.n_frames)
-    return plan_chunks(options.start_frame, end, options.chunks, workers,
+    return plan_chunks(options.start_frame, end, options.chunks,
                        to_end=end == info.n_frames), workers
 
 

@@ -89,6 +89,7 @@ OPTION_CHECKS: dict[str, tuple[str, Any, str]] = {
     "workers": ("--workers", lambda v: v is None or v >= 1, "at least 1"),
     "chunk_frames": ("", lambda v: v >= 1, ">= 1"),
     "overlap_frames": ("", lambda v: v >= 0, ">= 0"),
+    "chunk_multiple": ("", lambda v: v >= 1, ">= 1"),
 }
 
 

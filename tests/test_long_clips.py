@@ -26,8 +26,8 @@ SETTLE_FRAMES = 5  # frames after a boundary where the later chunk's tracking ma
 
 def chunked(tmp_path, workers: int, keep_cache: bool = True) -> PoseOptions:
     return replace(PoseOptions(), chunks=ChunkOptions(
-        chunk_frames=CHUNK_FRAMES, overlap_frames=OVERLAP_FRAMES, workers=workers,
-        keep_cache=keep_cache, cache_dir=tmp_path / "cache"))
+        chunk_frames=CHUNK_FRAMES, overlap_frames=OVERLAP_FRAMES, chunk_multiple=1,
+        workers=workers, keep_cache=keep_cache, cache_dir=tmp_path / "cache"))
 
 
 @pytest.fixture(scope="module")
@@ -128,14 +128,14 @@ def test_a_short_clip_runs_once_as_before_with_nothing_cached(clip, one_process,
     assert not (tmp_path / "cache").exists()
 
 
-def test_the_plan_covers_the_range_in_equal_chunks_a_multiple_of_the_workers():
-    options = ChunkOptions(chunk_frames=900, overlap_frames=45)
-    assert plan_chunks(0, 900, options, 2) == [Chunk(0, 0, 0, 900)]
-    chunks = plan_chunks(10, 3892, options, 2)
-    assert len(chunks) == 6  # 3882 frames: 5 chunks of at most 900, then a multiple of 2
+def test_the_plan_covers_the_range_in_equal_chunks_whatever_the_workers():
+    options = ChunkOptions(chunk_frames=900, overlap_frames=45)  # chunk_multiple 4
+    assert plan_chunks(0, 900, options) == [Chunk(0, 0, 0, 900)]
+    chunks = plan_chunks(10, 3892, options)
+    assert len(chunks) == 8  # 3882 frames: 5 chunks of at most 900, then a multiple of 4
     assert [c.start for c in chunks[1:]] == [c.end for c in chunks[:-1]]
     assert chunks[0].start == 10 and chunks[-1].end == 3892 and chunks[-1].last
-    assert {c.end - c.start for c in chunks} <= {646, 647}
+    assert {c.end - c.start for c in chunks} <= {485, 486}
     assert all(c.warmup_frames == 45 for c in chunks[1:]) and chunks[0].warmup_frames == 0
 
 

@@ -1,7 +1,9 @@
 """A long clip's pose in chunks: the plan, the raw pose of a frame range, stitching, the cache.
 
 A clip longer than `ChunkOptions.chunk_frames` is split by frame range into chunks of equal
-length, as many as a multiple of the workers so that each worker gets the same share. Each chunk
+length, a multiple of `ChunkOptions.chunk_multiple` of them whatever the number of workers:
+the skeleton does not depend on how many workers ran it, and 1, 2 or 4 workers get the same
+share. Each chunk
 but the first also reads the `overlap_frames` before its own range, so that the crop, the
 background model and BlazePose's tracking have settled when its own frames begin; those
 warm-up frames are dropped when the chunks are stitched, where the earlier chunk (which has
@@ -41,6 +43,9 @@ class ChunkOptions:
 
     chunk_frames: int = 900  # longest chunk; a clip up to this long is not split
     overlap_frames: int = 45  # warm-up read before each chunk but the first, then dropped
+    # a split clip's chunks come in a multiple of this, whatever the workers (the same plan on
+    # 1, 2 or 4 workers: the same skeleton, an even share)
+    chunk_multiple: int = 4
     workers: int | None = None  # worker processes (None: one per core)
     keep_cache: bool = False  # keep the finished chunks after the run
     cache_dir: Path | None = None  # None: $XDG_CACHE_HOME/tennis_coach/chunks
@@ -101,15 +106,16 @@ class RawPose:
                        player=str(data["player"]) if "player" in data else "")
 
 
-def plan_chunks(start: int, end: int, options: ChunkOptions, workers: int,
-                to_end: bool = True) -> list[Chunk]:
+def plan_chunks(start: int, end: int, options: ChunkOptions, to_end: bool = True
+                ) -> list[Chunk]:
     """The chunks of frames [start, end): one when the range fits in a chunk, else a multiple
-    of `workers` chunks of equal length (at most `chunk_frames`); with `to_end` (`end` is the
-    clip's end) the last reads to the end of the clip."""
+    of `chunk_multiple` chunks of equal length (at most `chunk_frames`); with `to_end` (`end`
+    is the clip's end) the last reads to the end of the clip."""
     n_frames = end - start
     if n_frames <= options.chunk_frames:
         return [Chunk(0, start, start, end)]
-    count = workers * math.ceil(n_frames / (workers * options.chunk_frames))
+    group = options.chunk_multiple
+    count = group * math.ceil(n_frames / (group * options.chunk_frames))
     edges = [start + round(k * n_frames / count) for k in range(count + 1)]
     return [Chunk(k, max(start, a - options.overlap_frames) if k else a, a, b,
                   last=k == count - 1 and to_end)
