@@ -239,14 +239,16 @@ def test_variable_frame_rate_clip_keeps_decoded_frames_and_times(tmp_path):
     saved = load_keypoints(summary["files"]["keypoints_json"])
     assert saved.variable_rate and np.allclose(saved.time_s, times_s, atol=2e-3)
     # the same frames with regular times: the stroke's frame numbers are the same frames
-    # (contacts at the wrist's speed peak: the contact model reads real time, which differs)
+    # (contacts at the wrist's speed peak: the contact model reads real time, which differs);
+    # the clip's skeleton is analyzed from the pose command's keypoint file, which keeps its times
     regular = write_clip(clip, tmp_path / "regular")["video"]
+    vfr_keypoints = summary["files"]["keypoints_json"]
     found = [tennis_coach.analyze(p, correction=None, contact_model=False).strokes
-             for p in (regular, tmp_path / "vfr.mkv")]
+             for p in (regular, vfr_keypoints)]
     assert len(found[0]) == len(found[1]) == 1
     assert abs(found[0][0].contact_frame - found[1][0].contact_frame) <= 2
     assert found[1][0].contact_s == pytest.approx(times_s[found[1][0].contact_frame], abs=0.04)
-    slowed = tennis_coach.analyze(tmp_path / "vfr.mkv", correction=None, slow_motion=2,
+    slowed = tennis_coach.analyze(vfr_keypoints, correction=None, slow_motion=2,
                                   contact_model=False).strokes
     assert [s.contact_frame for s in slowed] == [found[1][0].contact_frame]  # same frames
     assert slowed[0].contact_s == pytest.approx(found[1][0].contact_s / 2, abs=0.02)  # real time

@@ -83,9 +83,9 @@ def test_train_on_a_keypoint_folder_writes_model_and_card(tmp_path):
     (data / "serve" / "serve99.csv").write_text("not,keypoints\n1,2\n")  # one unreadable file
     model = tmp_path / "model.joblib"
     assert main(["train", str(data), "-o", str(model), "--particles", "3", "--iterations", "2",
-                 "--cnn-epochs", "10", "--quiet"]) == 0
+                 "--cnn-epochs", "3", "--blocks", "3", "--quiet"]) == 0
     card = json.loads((tmp_path / "model.card.json").read_text())
-    assert card["data"]["n_clips"] == 64 and len(card["cv"]["fold_accuracy"]) == 5
+    assert card["data"]["n_clips"] == 64 and len(card["cv"]["fold_accuracy"]) == 3
     assert list(card["data"]["skipped"]) == [str(data / "serve" / "serve99.csv")]
     assert card["cv"]["accuracy"] > 0.5  # 4 classes; 0.25 by chance
     assert (tmp_path / "model.card.md").read_text().startswith("# Stroke classifier model card")

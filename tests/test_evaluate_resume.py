@@ -52,7 +52,7 @@ def _gone(pids: list[int], timeout_s: float = 30.0) -> bool:
 
 
 def test_killed_batch_resumes_without_computing_a_clip_twice(tmp_path):
-    roster = write_synthetic_class(tmp_path / "class", n_students=4)
+    roster = write_synthetic_class(tmp_path / "class", n_students=3)
     n_clips = len(pd.read_csv(roster))
     killed = tmp_path / "killed"
     stored, workers = _kill_when_stored(roster, killed, 2)

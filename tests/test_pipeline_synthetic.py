@@ -176,18 +176,17 @@ def test_pose_in_a_forked_process_gives_the_same_analysis_and_errors(rendered, t
 
 
 def test_demo_command(tmp_path):
-    from tennis_coach.commands.demo import run_demo
-
-    results = run_demo(tmp_path, progress=False)
-    good, faulty = (results[k].strokes[0].correction for k in ("good_forehand",
-                                                                "stiff_knees_forehand"))
-    assert good.assessment.score > faulty.assessment.score
-    first = faulty.assessment.advice[0]
-    assert "knee" in first.joint and "bend it more" in first.message
-    assert (tmp_path / "stiff_knees_forehand.analysis.json").exists()
-    result = run_cli("demo", "-o", str(tmp_path / "cli"))
+    """`tennis-coach demo`: the stiff-knee forehand scores below the good one, and its first
+    advice, on the terminal and in its analysis JSON, is to bend the knee."""
+    result = run_cli("demo", "-o", str(tmp_path))
     assert result.returncode == 0, result.stderr
     assert "knees kept straight" in result.stdout and "bend it more" in result.stdout
+    good, faulty = (json.loads((tmp_path / f"{name}.analysis.json").read_text())
+                    ["strokes"][0]["correction"] for name in ("good_forehand",
+                                                              "stiff_knees_forehand"))
+    assert good["score"] > faulty["score"]
+    first = faulty["advice"][0]
+    assert "knee" in first["joint"] and "bend it more" in first["message"]
 
 
 def test_prefetch_keeps_order_and_reraises():
