@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -56,7 +58,22 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float = 30.0) -> Path
     return path
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    """Run `tennis-coach ARGS` in a fresh interpreter, as a user would."""
-    return subprocess.run([sys.executable, "-m", "tennis_coach.cli", *args],
-                          capture_output=True, text=True, timeout=600)
+def run_cli(*args: str, fresh: bool = False) -> subprocess.CompletedProcess:
+    """`tennis-coach ARGS`: its exit code, stdout and stderr. Run in this process through
+    `cli.main` (made to be called so: it gives the logger back, and turns every failure into
+    one line and an exit code, so an uncaught exception fails the test), or with `fresh` in a
+    new interpreter, as a user's shell runs it. A new interpreter costs seconds of imports
+    and model loading; the bad-input bench (`bench/bench_bad_input.py`) runs every case so."""
+    if fresh:
+        return subprocess.run([sys.executable, "-m", "tennis_coach.cli", *args],
+                              capture_output=True, text=True, timeout=600)
+    from tennis_coach.cli import main
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            code = main(list(args))
+        except SystemExit as stop:  # the parser's usage errors
+            code = stop.code if isinstance(stop.code, int) else int(stop.code is not None)
+    return subprocess.CompletedProcess(["tennis-coach", *args], code, stdout.getvalue(),
+                                       stderr.getvalue())

@@ -42,7 +42,9 @@ def good_clip(clip_dir) -> dict:
 
 def test_missing_file(tmp_path):
     path = tmp_path / "nope.mp4"
-    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o")), path, "not found")
+    # in a new interpreter, as a user's shell runs it (the other cases run in this process)
+    assert_one_line_error(run_cli("pose", str(path), "-o", str(tmp_path / "o"), fresh=True), path,
+                          "not found")
 
 
 def test_directory(tmp_path):

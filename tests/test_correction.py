@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from tennis_coach.correction.chains import CHANNELS, StrokeAngles, body_side
 from tennis_coach.correction.compare import Deviation
 from tennis_coach.correction.correct import correct_stroke
@@ -222,11 +221,6 @@ def test_library_round_trip_and_bad_files(tmp_path):
         ReferenceLibrary.load(tmp_path / "text.json")
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tennis_coach.cli", *args], capture_output=True,
-                          text=True)
-
-
 @pytest.fixture(scope="module")
 def keypoint_clip(tmp_path_factory):
     folder = tmp_path_factory.mktemp("clip")
@@ -236,8 +230,9 @@ def keypoint_clip(tmp_path_factory):
 
 
 def test_analyze_scores_a_keypoint_file_and_is_deterministic(keypoint_clip, tmp_path):
+    """The same JSON from a new interpreter and from this process (its models read before)."""
     first = run_cli("analyze", str(keypoint_clip), "-o", str(tmp_path / "a"), "--stroke",
-                    "forehand")
+                    "forehand", fresh=True)
     assert first.returncode == 0, first.stderr
     assert "score" in first.stdout
     second = run_cli("analyze", str(keypoint_clip), "-o", str(tmp_path / "b"), "--stroke",

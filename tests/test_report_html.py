@@ -12,7 +12,6 @@ import pytest
 
 from tennis_coach.analysis import analyze
 from tennis_coach.cli import main
-from tennis_coach.correction.correct import StrokeCorrection
 from tennis_coach.correction.key_positions import KEY_POSITIONS, METRICS
 from tennis_coach.report.html_report import PLOT_CHAINS, report_html, write_report
 from tennis_coach.synth import StrokeParams, render_stroke, write_clip

@@ -4,7 +4,6 @@ Ctrl-C stops it, and a SIGKILL with jobs pending loses nothing (restart-after-ki
 from __future__ import annotations
 
 import sqlite3
-import time
 
 import pytest
 
@@ -15,7 +14,8 @@ from web_support import Server, keypoint_clip, make_class, upload, wait_done  # 
 
 
 def test_host_needs_a_token(tmp_path):
-    refused = run_cli("serve", "--data", str(tmp_path / "d"), "--host", "0.0.0.0")
+    refused = run_cli("serve", "--data", str(tmp_path / "d"), "--host", "0.0.0.0",
+                      fresh=True)
     assert refused.returncode == 2
     assert refused.stderr.count("\n") == 1 and "--token" in refused.stderr
     assert not (tmp_path / "d").exists()
@@ -27,7 +27,7 @@ def test_kill_with_jobs_pending_then_restart(tmp_path):
     data = tmp_path / "data"
     server = Server(data)
     try:
-        second = run_cli("serve", "--data", str(data), "--port", "0")
+        second = run_cli("serve", "--data", str(data), "--port", "0", fresh=True)
         assert second.returncode == 2 and second.stderr.count("\n") == 1
         assert "another `tennis-coach serve` is using this data folder" in second.stderr
         class_id, student_id, (session,) = make_class(server.client)
