@@ -18,12 +18,12 @@ from tennis_coach.errors import InputError
 from tennis_coach.commands.pose import run_pose_command
 from tennis_coach.pipeline import detection_warning, PoseOptions
 from tennis_coach.pose import SkeletonSequence
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, stroke_truth
 
 
 @pytest.fixture(scope="module")
 def truth() -> SkeletonSequence:
-    return render_stroke(StrokeParams(duration_s=1.0, size=(320, 240))).truth
+    return stroke_truth(StrokeParams(duration_s=1.0, size=(320, 240)))
 
 
 @pytest.fixture

@@ -19,7 +19,7 @@ from tennis_coach.errors import InputError
 from tennis_coach.kinematics import mirror, to_right_handed
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import stroke_at
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, render_stroke, stroke_truth
 
 N, C = len(GRID_S), len(CHANNELS)
 
@@ -177,7 +177,7 @@ def test_a_stroke_scores_lower_with_straight_knees():
     library = synthetic_library()
     scores = []
     for knee_scale in (1.0, 0.5, 0.0):
-        truth = render_stroke(StrokeParams(knee_scale=knee_scale, seed=3)).truth
+        truth = stroke_truth(StrokeParams(knee_scale=knee_scale, seed=3))
         prepared, side = to_right_handed(truth, "right")
         stroke = stroke_at(prepared, int(np.argmin(np.abs(prepared.time_s - 1.16))))
         result = correct_stroke(prepared, stroke, "forehand", side, library)
@@ -190,7 +190,7 @@ def test_a_stroke_scores_lower_with_straight_knees():
 
 def test_unknown_class_and_short_stroke_are_not_scored_with_a_reason():
     library = synthetic_library(3)
-    truth = render_stroke(StrokeParams()).truth
+    truth = stroke_truth(StrokeParams())
     prepared, side = to_right_handed(truth, "right")
     stroke = stroke_at(prepared, 35)
     missing = correct_stroke(prepared, stroke, "smash", side, library)
@@ -225,7 +225,7 @@ def test_library_round_trip_and_bad_files(tmp_path):
 def keypoint_clip(tmp_path_factory):
     folder = tmp_path_factory.mktemp("clip")
     path = folder / "forehand.json"
-    render_stroke(StrokeParams()).truth.save(path)
+    stroke_truth(StrokeParams()).save(path)
     return path
 
 

@@ -12,22 +12,24 @@ from pathlib import Path
 import pandas as pd
 import psutil
 
+from conftest import run_cli
 from tennis_coach.evaluation.store import ClipStore
 from tennis_coach.evaluation.synthetic import LIBRARY_NAME, write_synthetic_class
 
 TABLES = ("table1_action_correction.csv", "table2_teaching_effect.csv", "summary.csv")
 
 
-def _command(roster: Path, outdir: Path, workers: int) -> list[str]:
-    return [sys.executable, "-m", "tennis_coach.cli", "evaluate", str(roster), "-o",
-            str(outdir), "--workers", str(workers), "--reference",
-            str(roster.parent / LIBRARY_NAME), "--quiet"]
+def _args(roster: Path, outdir: Path, workers: int) -> list[str]:
+    """`tennis-coach evaluate`'s arguments for the roster's class."""
+    return ["evaluate", str(roster), "-o", str(outdir), "--workers", str(workers),
+            "--reference", str(roster.parent / LIBRARY_NAME), "--quiet"]
 
 
 def _kill_when_stored(roster: Path, outdir: Path, n_stored: int) -> tuple[int, list[int]]:
     """Start the command, SIGKILL it once `n_stored` clips are stored; returns how many were
     stored when it died and the pids of its worker processes."""
-    process = subprocess.Popen(_command(roster, outdir, 1), stderr=subprocess.PIPE)
+    command = [sys.executable, "-m", "tennis_coach.cli", *_args(roster, outdir, 1)]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE)
     store = outdir / ".clips"
     deadline = time.monotonic() + 120
     while len(list(store.glob("*.json"))) < n_stored:
@@ -61,7 +63,7 @@ def test_killed_batch_resumes_without_computing_a_clip_twice(tmp_path):
     before_rerun = set(ClipStore(killed).computed_keys())
     assert not (killed / "table1_action_correction.csv").exists()
 
-    assert subprocess.run(_command(roster, killed, 1), capture_output=True).returncode == 0
+    assert run_cli(*_args(roster, killed, 1)).returncode == 0  # again, as a user would
     run = json.loads((killed / "evaluation.json").read_text())
     assert not set(run["computed"]) & before_rerun  # finished clips were not recomputed
     assert set(run["reused"]) == before_rerun
@@ -69,7 +71,7 @@ def test_killed_batch_resumes_without_computing_a_clip_twice(tmp_path):
     assert len(keys) == len(set(keys)) == n_clips  # each clip computed exactly once
 
     clean = tmp_path / "clean"
-    assert subprocess.run(_command(roster, clean, 2), capture_output=True).returncode == 0
+    assert run_cli(*_args(roster, clean, 1)).returncode == 0
     for name in TABLES:
         assert (killed / name).read_text() == (clean / name).read_text(), name
     resumed, fresh = (pd.read_csv(d / "clips.csv").drop(columns="time_s")

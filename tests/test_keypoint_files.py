@@ -24,7 +24,7 @@ from tennis_coach.kinematics import joint_angles
 from tennis_coach.pose import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS, CANONICAL_JOINTS, COCO17_JOINTS
 from tennis_coach.segment import min_stroke_frames
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, render_stroke, stroke_truth
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
@@ -324,7 +324,7 @@ def sparse_joints(draw, truth: SkeletonSequence) -> SkeletonSequence:
 
 def test_joints_seen_in_one_or_two_frames_give_a_result_or_an_input_error(
         tmp_path, models, caplog):
-    stroke = render_stroke(StrokeParams(duration_s=1.5, size=(320, 240))).truth
+    stroke = stroke_truth(StrokeParams(duration_s=1.5, size=(320, 240)))
 
     @settings(max_examples=20, deadline=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow,
@@ -342,7 +342,7 @@ def test_joints_seen_in_one_or_two_frames_give_a_result_or_an_input_error(
 
 
 def test_coco_keypoints_not_labelled_are_missing_not_at_the_corner(tmp_path):
-    truth = render_stroke(StrokeParams(duration_s=0.5)).truth
+    truth = stroke_truth(StrokeParams(duration_s=0.5))
     detections = _coco(truth)
     for det in detections:  # the left ankle "not labelled" (0, 0, 0) in every frame
         k = COCO17_JOINTS.index("left_ankle")

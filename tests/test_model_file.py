@@ -158,7 +158,7 @@ def test_pose_cache_is_keyed_by_content_and_options(tmp_path):
 
 
 def test_skipped_clips_are_printed_and_listed_in_the_card(tmp_path, caplog):
-    from tennis_coach.synth import StrokeParams, render_stroke
+    from tennis_coach.synth import StrokeParams, stroke_truth
 
     data = tmp_path / "data"
     for label, swing in (("big", 1.3), ("small", 0.6)):
@@ -166,7 +166,7 @@ def test_skipped_clips_are_printed_and_listed_in_the_card(tmp_path, caplog):
         for k in range(4):
             params = StrokeParams(duration_s=2.0, size=(320, 240), swing_scale=swing,
                                   knee_scale=0.8 + 0.1 * k)
-            render_stroke(params).truth.save(data / label / f"{label}{k + 1}.json")
+            stroke_truth(params).save(data / label / f"{label}{k + 1}.json")
     broken = data / "small" / "small9.json"
     broken.write_text("{}")
     card = train(data, tmp_path / "m.skops", tmp_path / "cache",

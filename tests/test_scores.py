@@ -19,7 +19,7 @@ from tennis_coach.kinematics import to_right_handed
 from tennis_coach.pose.skeleton import CANONICAL_JOINTS, JOINT_INDEX
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import stroke_at
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, stroke_truth
 
 N, C = len(GRID_S), len(CHANNELS)
 PHASES = {"backswing": (5, 20), "forward_swing": (20, CONTACT_INDEX - 1),
@@ -114,8 +114,8 @@ def test_view_is_unknown_without_3d_points():
 def _windows(knee_scale: float, swing_scale: float, n: int = 4) -> list:
     from tennis_coach.correction.build import expert_windows
 
-    return [expert_windows(render_stroke(StrokeParams(
-        knee_scale=knee_scale + 0.04 * k, swing_scale=swing_scale + 0.04 * k)).truth, "",
+    return [expert_windows(stroke_truth(StrokeParams(
+        knee_scale=knee_scale + 0.04 * k, swing_scale=swing_scale + 0.04 * k)), "",
         "right")["image"] for k in range(n)]
 
 
@@ -125,7 +125,7 @@ def two_class_library() -> ReferenceLibrary:
 
 
 def test_unsure_stroke_is_scored_against_the_class_it_matches_best(two_class_library):
-    truth = render_stroke(StrokeParams(seed=3)).truth
+    truth = stroke_truth(StrokeParams(seed=3))
     prepared, side = to_right_handed(truth, "right")
     stroke = stroke_at(prepared, int(np.argmin(np.abs(prepared.time_s - 1.16))))
     unsure = {"b_slice": 0.5, "forehand": 0.4, "serve": 0.1}
@@ -164,7 +164,7 @@ def test_one_uncertainty_rule_for_every_output():
 def test_view_references_are_built_used_and_saved(tmp_path):
     from tennis_coach.correction.build import expert_windows
 
-    windows = [expert_windows(render_stroke(StrokeParams(knee_scale=0.8 + 0.03 * k)).truth, "",
+    windows = [expert_windows(stroke_truth(StrokeParams(knee_scale=0.8 + 0.03 * k)), "",
                               "right")["image"] for k in range(10)]
     behind = [replace(w, view="behind") for w in windows[:8]] + windows[8:]
     library = build_library({"forehand": behind}, min_view_experts=8)

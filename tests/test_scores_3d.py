@@ -18,7 +18,7 @@ from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.pose.skeleton import CANONICAL_JOINTS, JOINT_INDEX
 from tennis_coach.report.annotated_video import ghost_goals_deg
 from tennis_coach.segment import stroke_at
-from tennis_coach.synth import StrokeParams, render_stroke
+from tennis_coach.synth import StrokeParams, stroke_truth
 
 N, C = len(GRID_S), len(CHANNELS)
 PHASES = {"backswing": (5, 20), "forward_swing": (20, CONTACT_INDEX - 1),
@@ -107,8 +107,8 @@ def both_sources_library() -> ReferenceLibrary:
     from tennis_coach.correction.build import expert_windows
     from tennis_coach.correction.reference import build_library
 
-    windows = [expert_windows(_with_flat_world(render_stroke(StrokeParams(
-        knee_scale=0.9 + 0.05 * k, swing_scale=0.9 + 0.05 * k)).truth), "", "right",
+    windows = [expert_windows(_with_flat_world(stroke_truth(StrokeParams(
+        knee_scale=0.9 + 0.05 * k, swing_scale=0.9 + 0.05 * k))), "", "right",
         contact_model=False) for k in range(4)]
     assert all(set(w) == {"image", "world"} for w in windows)
     return build_library({"forehand": [w["image"] for w in windows]},
@@ -125,7 +125,7 @@ def test_library_holds_2d_and_3d_references_and_each_skeleton_meets_its_own(
     assert library.angle_source("forehand", has_world=True) == "world"
     assert library.angle_source("forehand", has_world=False) == "image"
     assert library.angle_source("serve", has_world=True) == "image"
-    truth = render_stroke(StrokeParams(knee_scale=0.6)).truth
+    truth = stroke_truth(StrokeParams(knee_scale=0.6))
     stroke = stroke_at(truth, int(np.argmax(truth.joint_xy("right_wrist")[:, 0])))
     for skeleton, source in ((truth, "image"), (_with_flat_world(truth), "world")):
         result = correct_stroke(skeleton, stroke, "forehand", "right", library)
@@ -136,7 +136,7 @@ def test_library_holds_2d_and_3d_references_and_each_skeleton_meets_its_own(
 
 def test_an_old_library_without_3d_references_scores_in_2d(both_sources_library):
     old = replace(both_sources_library, world={})
-    truth = _with_flat_world(render_stroke(StrokeParams()).truth)
+    truth = _with_flat_world(stroke_truth(StrokeParams()))
     stroke = stroke_at(truth, int(np.argmax(truth.joint_xy("right_wrist")[:, 0])))
     result = correct_stroke(truth, stroke, "forehand", "right", old)
     assert result.scored and result.window.angle_source == "image"
