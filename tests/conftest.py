@@ -26,13 +26,25 @@ STANDING_BODY = {
 }
 
 
-# Files whose tests take 30 s or more (`--durations`): collected first, so that on every core the
+# Files with the longest tests (`--durations`, 10 s or more), collected first: on every core the
 # long ones start early and the short ones fill in at the end, instead of one long test running
 # alone after the rest.
-LONG_FIRST = ("test_wheel.py", "test_evaluate_resume.py", "test_notebook.py",
-              "test_evaluate_video.py", "test_web_server.py", "test_classify_shared_data.py",
-              "test_evaluate_scheduler.py", "test_slow_motion.py", "test_evaluate.py",
-              "test_pipeline_synthetic.py", "test_contact.py", "test_web_browser.py")
+LONG_FIRST = ("test_evaluate_resume.py", "test_notebook.py", "test_slow_motion.py",
+              "test_web_server.py", "test_evaluate_video.py", "test_evaluate_scheduler.py",
+              "test_web_browser.py", "test_wheel.py", "test_evaluate.py",
+              "test_classify_shared_data.py", "test_pipeline_synthetic.py", "test_long_clips.py")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """On a fresh checkout, compile the tracking model's numba kernel once, before the test
+    processes start: each process that needs it would otherwise compile it at the same time
+    (about 15 s of a core each) until one of them has written numba's cache."""
+    kernel_cache = ROOT / "tennis_coach" / "control" / "__pycache__"
+    if hasattr(config, "workerinput") or any(kernel_cache.glob("kernel.*.nbi")):
+        return  # an xdist worker (the controller did it), or compiled before
+    from tennis_coach.correction.target import warm_up
+
+    warm_up()
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -49,8 +49,8 @@ def test_wheel_in_a_fresh_venv_analyzes_from_another_folder(tmp_path):
     (venv_site / "bin").rename(tmp_path / "venv" / "wheel_bin")  # pip --target puts scripts here
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    code = ("import tennis_coach; from tennis_coach.synth import StrokeParams, render_stroke\n"
-            "render_stroke(StrokeParams(duration_s=2.0, size=(320, 240))).truth"
+    code = ("import tennis_coach; from tennis_coach.synth import StrokeParams, stroke_truth\n"
+            "stroke_truth(StrokeParams(duration_s=2.0, size=(320, 240)))"
             ".save('stroke.json')\nprint(tennis_coach.__file__)")
     installed = run(python, "-c", code, cwd=elsewhere).stdout.strip()
     assert Path(installed).is_relative_to(tmp_path / "venv")
