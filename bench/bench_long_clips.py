@@ -170,7 +170,7 @@ def _in_group(process: psutil.Process, pgid: int) -> bool:
 def strokes_of(outdir: Path, clip: Path) -> list[dict]:
     data = json.loads((outdir / f"{clip.stem}.analysis.json").read_text())
     return [{"label": s["label"], "contact_frame": s["contact_frame"],
-             "score": ((s.get("correction") or {}).get("assessment") or {}).get("score")}
+             "score": (s.get("correction") or {}).get("score")}
             for s in data["strokes"]]
 
 
