@@ -19,27 +19,23 @@ _READ: dict[tuple[str, str, int, int], Any] = {}
 def helper_models(hand_model: Any = None, contact_model: Any = None
                   ) -> tuple[HandModel | None, ContactModel | None]:
     """The hand and contact models from what is given for each: the model, its file, None for
-    the shipped one, or False for none (then None)."""
-
-    def resolve(given: Any, kind: type, load: Any) -> Any:
-        return None if given is False else given if isinstance(given, kind) else load(given)
-
-    return (resolve(hand_model, HandModel, load_hand_model),
-            resolve(contact_model, ContactModel, load_contact_model))
-
-
-def models_read_once(model: Any = None, hand_model: Any = None, contact_model: Any = None
-                     ) -> tuple[StrokeModel, HandModel | None, ContactModel | None]:
-    """The stroke, hand and contact models as `load_model` and `helper_models` give them, each
-    file read once per process and file version (path, size, modification time), so that a
-    program calling `tennis_coach.analyze` clip after clip reads the models once. The models
-    are shared: treat them as read-only."""
-    return (_read_once(model, StrokeModel, load_model, default_model_path),
-            None if hand_model is False else
+    the shipped one, or False for none (then None); files read as `models_read_once` reads
+    them."""
+    return (None if hand_model is False else
             _read_once(hand_model, HandModel, load_hand_model, default_hand_model_path),
             None if contact_model is False else
             _read_once(contact_model, ContactModel, load_contact_model,
                        default_contact_model_path))
+
+
+def models_read_once(model: Any = None, hand_model: Any = None, contact_model: Any = None
+                     ) -> tuple[StrokeModel, HandModel | None, ContactModel | None]:
+    """The stroke model (`load_model`) and the hand and contact models (`helper_models`), each
+    file read once per process and file version (path, size, modification time), so that a
+    program calling `tennis_coach.analyze` clip after clip reads the models once. The models
+    are shared: treat them as read-only."""
+    return (_read_once(model, StrokeModel, load_model, default_model_path),
+            *helper_models(hand_model, contact_model))
 
 
 def _read_once(given: Any, kind: type, load: Callable[[Path], Any],

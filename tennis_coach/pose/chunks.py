@@ -3,12 +3,11 @@
 A clip longer than `ChunkOptions.chunk_frames` is split by frame range into chunks of equal
 length, a multiple of `ChunkOptions.chunk_multiple` of them whatever the number of workers:
 the skeleton does not depend on how many workers ran it, and 1, 2 or 4 workers get the same
-share. Each chunk
-but the first also reads the `overlap_frames` before its own range, so that the crop, the
-background model and BlazePose's tracking have settled when its own frames begin; those
-warm-up frames are dropped when the chunks are stitched, where the earlier chunk (which has
-followed the player since its own start) wins. Every frame is then taken from exactly one chunk:
-none is duplicated or dropped.
+share. Each chunk but the first also reads the `overlap_frames` before its own range, so that
+the crop, the background model and BlazePose's tracking have settled when its own frames
+begin; those warm-up frames are dropped when the chunks are stitched, where the earlier chunk
+(which has followed the player since its own start) wins. Every frame is then taken from
+exactly one chunk: none is duplicated or dropped.
 
 Finished chunks are kept as `.npz` files under `ChunkCache.folder`, named by the clip's content
 hash, the pose options and the chunk's frame range, so that a killed run computes only the
