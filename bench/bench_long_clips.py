@@ -7,6 +7,10 @@ Parts (each holds /tmp/heavy.lock while it measures, and only then):
 - `speed`: the 2-minute clip, `analyze --workers 2` and `--workers 1`, interleaved, 3 each: wall
   time medians and ratio (target >= 1.7), strokes compared (count, contact within 1 frame,
   labels, scores within 0.5), peak memory.
+- `scheduler`: the 2-minute clip, `analyze --scheduler ADDRESS` (a Dask cluster of 2 single-
+  threaded worker processes, started here and kept up over the runs) and `--workers 1`,
+  interleaved, 3 each: wall time medians and ratio, strokes compared as in `speed`. Peak memory
+  here is the command's alone (the cluster's workers are not its children).
 - `baseline`: one run of the one-process path of before on the 2-minute clip (no chunks:
   `chunk_frames` larger than the clip), its strokes compared with the chunked runs' the same way.
 - `length`: the 30-minute clip once: time, frames per second, peak memory, against the 2- and
@@ -19,7 +23,7 @@ Every run is the whole command: `python -m tennis_coach.cli analyze CLIP -o OUT 
 resident memory of the command's processes (the command, its pose process and workers), sampled
 every 0.2 s with psutil; `peak_single_mb` is its largest single process.
 
-    python bench/bench_long_clips.py speed length resume baseline   # the lock per part
+    python bench/bench_long_clips.py speed length resume baseline scheduler   # lock per part
     HEAVY_LOCK_HELD=1 flock /tmp/heavy.lock python bench/bench_long_clips.py speed length \
         --deadline 19:05
 """
@@ -49,7 +53,7 @@ LOCK = "/tmp/heavy.lock"
 SOURCE = "rallies/demo_forehand.mp4"
 COPIES = {"2min": 6, "10min": 28, "30min": 84}  # 647 frames (21.6 s) each
 SAMPLE_S = 0.2
-PARTS = ["speed", "length", "baseline", "resume"]  # the order they run in
+PARTS = ["speed", "length", "baseline", "resume", "scheduler"]  # the order they run in
 FALLBACK_FPS = 30.0  # the fps a part's duration is estimated with before `speed` has run
 
 
@@ -99,10 +103,12 @@ def heavy_lock():
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def command(clip: Path, outdir: Path, workers: int | None, config: Path | None = None) -> list:
+def command(clip: Path, outdir: Path, workers: int | None, config: Path | None = None,
+            scheduler: str | None = None) -> list:
     cmd = [sys.executable, "-m", "tennis_coach.cli", "analyze", str(clip), "-o", str(outdir),
            "--slow-motion", "4", "--quiet"]
     cmd += [] if workers is None else ["--workers", str(workers)]
+    cmd += [] if scheduler is None else ["--scheduler", scheduler]
     return cmd + ([] if config is None else ["--config", str(config)])
 
 
@@ -220,6 +226,30 @@ def part_speed(work: Path) -> dict:
     return result
 
 
+def part_scheduler(work: Path) -> dict:
+    """The 2-minute clip's chunks as tasks on a Dask cluster of 2 workers, against --workers 1."""
+    from dask.distributed import LocalCluster
+
+    clip = make_clip("2min", COPIES["2min"])
+    runs: dict[str, list] = {"scheduler": [], "workers_1": []}
+    strokes: dict[str, list] = {"scheduler": [], "workers_1": []}
+    with heavy_lock(), LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                    dashboard_address=":0") as cluster:
+        for k in range(3):
+            for name in ("scheduler", "workers_1"):
+                out = work / f"dask-{name}-{k}"
+                cmd = (command(clip, out, None, scheduler=cluster.scheduler_address)
+                       if name == "scheduler" else command(clip, out, 1))
+                runs[name].append(run(cmd, work / f"cache-dask-{name}-{k}"))
+                strokes[name].append(strokes_of(out, clip))
+                print(name, k, runs[name][-1]["wall_s"], "s", flush=True)
+    median = {name: statistics.median(r["wall_s"] for r in rs) for name, rs in runs.items()}
+    return {"clip": str(clip), "frames": frames_of(clip), "runs": runs, "median_s": median,
+            "speedup": round(median["workers_1"] / median["scheduler"], 3),
+            "scheduler_vs_workers_1": [compare(strokes["workers_1"][0], s)
+                                       for s in strokes["scheduler"] + strokes["workers_1"][1:]]}
+
+
 def part_baseline(work: Path, speed: dict | None) -> dict:
     """The path of before (one run, no chunks), its strokes against the chunked runs'."""
     clip = make_clip("2min", COPIES["2min"])
@@ -316,6 +346,8 @@ def main() -> None:
             results["resume"] = part_resume(work)
         elif part == "length":
             results["length"] = part_length(work)
+        elif part == "scheduler":
+            results["scheduler"] = part_scheduler(work)
         else:
             results["baseline"] = part_baseline(work, results.get("speed"))
         results["by_length"] = by_length(results)
@@ -332,7 +364,8 @@ def fits(part: str, results: dict, deadline: str | None) -> bool:
     speed = results.get("speed")
     fps = (speed["frames"] / speed["median_s"]["workers_2"]) if speed else FALLBACK_FPS
     frames = {"speed": 8.3 * 647 * COPIES["2min"], "length": 647 * COPIES["30min"],
-              "baseline": 2 * 647 * COPIES["2min"], "resume": 2.6 * 647 * COPIES["10min"]}
+              "baseline": 2 * 647 * COPIES["2min"], "resume": 2.6 * 647 * COPIES["10min"],
+              "scheduler": 8.3 * 647 * COPIES["2min"]}
     now = time.gmtime()
     hours, minutes = map(int, deadline.split(":"))
     left_s = (hours - now.tm_hour) * 3600 + (minutes - now.tm_min) * 60 - now.tm_sec

@@ -8,7 +8,8 @@ Figures (printed, and written to bench/results/web_load.json):
   options of `tennis-coach analyze` on the clip alone (one process, clips one after another;
   three of them also through the `tennis-coach analyze` command itself);
 - the time from the first upload to the last result, against `tennis-coach evaluate` on a
-  roster of the same clips with the same workers (wall time of the command);
+  roster of the same clips with the same workers (wall time of the command), interleaved,
+  `--repeats` times each (medians), with the CPU seconds of the server and of its workers;
 - page loads while the clips run: a bounded loop of GET requests to 127.0.0.1 (class, student
   and clip pages, the index and the status API, in turn), median and 95th percentile;
 - the site's Table 1 and Table 2 against evaluate's.
@@ -23,6 +24,7 @@ import io
 import json
 import os
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -91,6 +93,7 @@ def run_site(plan: list[dict], data: Path, workers: int) -> dict:
         loop.start()
         statuses = _wait_all(client, class_id, clip_ids)
         elapsed = time.perf_counter() - started
+        cpu_s = _cpu_s(server.process.pid)
         stop.set()
         loop.join()
         exported = _analyses(client, class_id, students, clip_ids)
@@ -100,7 +103,7 @@ def run_site(plan: list[dict], data: Path, workers: int) -> dict:
         server.stop()
         server.kill()
     times = [t for _, t in latencies]
-    return {"elapsed_s": round(elapsed, 2), "statuses": [s["status"] for s in statuses],
+    return {"elapsed_s": round(elapsed, 2), **cpu_s, "statuses": [s["status"] for s in statuses],
             "errors": [s["error"] for s in statuses if s["status"] != "done"],
             "page_requests": len(times),
             "page_median_ms": round(1000 * statistics.median(times), 1) if times else None,
@@ -110,6 +113,23 @@ def run_site(plan: list[dict], data: Path, workers: int) -> dict:
                 [t for v, t in latencies if v == u]), 1) for u in urls
                 if any(v == u for v, _ in latencies)},
             "analyses": exported, "tables": tables}
+
+
+def _cpu_s(pid: int) -> dict[str, float]:
+    """CPU seconds so far of the server process and of its children (the Dask workers)."""
+    import psutil
+
+    server = psutil.Process(pid)
+    children = 0.0
+    for child in server.children(recursive=True):
+        try:
+            times = child.cpu_times()
+            children += times.user + times.system
+        except psutil.NoSuchProcess:
+            pass
+    own = server.cpu_times()
+    return {"server_cpu_s": round(own.user + own.system, 2),
+            "workers_cpu_s": round(children, 2)}
 
 
 def _upload_all(url: str, class_id: int, students: dict, sessions: dict, plan: list[dict]
@@ -167,17 +187,21 @@ def _analyses(client: httpx.Client, class_id: int, students: dict, ids: list[int
 
 def run_evaluate(plan: list[dict], folder: Path, workers: int) -> dict:
     """`tennis-coach evaluate` on the same clips: wall time of the command, its tables."""
+    folder.mkdir(parents=True, exist_ok=True)
     roster = folder / "roster.csv"
     pd.DataFrame(plan).to_csv(roster, index=False)
     outdir = folder / "evaluate_out"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     done = subprocess.run([*CLI, "evaluate", str(roster), "-o", str(outdir), "--workers",
                            str(workers), "--quiet"], capture_output=True, text=True,
                           env={**os.environ, "OMP_NUM_THREADS": "1"})
     elapsed = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     if done.returncode:
         sys.exit(f"bench: evaluate failed: {done.stderr}")
-    return {"elapsed_s": round(elapsed, 2),
+    return {"elapsed_s": round(elapsed, 2), "cpu_s": round(cpu_s, 2),
             "tables": {name: (outdir / f"{file}").read_text() for name, file in (
                 ("table1", "table1_action_correction.csv"),
                 ("table2", "table2_teaching_effect.csv"))}}
@@ -222,27 +246,43 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", type=int, default=30)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="site and evaluate runs, interleaved (figures: medians)")
     args = parser.parse_args()
     folder = RESULTS / "web_load"
     shutil.rmtree(folder, ignore_errors=True)
     plan = render_clips(folder / "clips", args.clips)
     load_before = os.getloadavg()
-    site = run_site(plan, folder / "data", args.workers)
-    evaluated = run_evaluate(plan, folder, args.workers)
+    sites, evaluations = [], []
+    for k in range(args.repeats):
+        sites.append(run_site(plan, folder / f"data-{k}", args.workers))
+        evaluations.append(run_evaluate(plan, folder / f"evaluate-{k}", args.workers))
+        print(f"run {k}: site {sites[-1]['elapsed_s']} s, evaluate "
+              f"{evaluations[-1]['elapsed_s']} s", flush=True)
     expected = alone(plan, folder)
-    got = [_normal(a) for a in site.pop("analyses").values()]
-    equal = [g == e for g, e in zip(got, expected)]
+    equal = [sum(_normal(a) == e for a, e in zip(site.pop("analyses").values(), expected))
+             for site in sites]
+    site_s = statistics.median(site["elapsed_s"] for site in sites)
+    evaluate_s = statistics.median(evaluated["elapsed_s"] for evaluated in evaluations)
+    pages = sorted(sites, key=lambda site: site["elapsed_s"])[len(sites) // 2]  # a median run
     results = {"clips": args.clips, "workers": args.workers, "cores": os.cpu_count(),
+               "repeats": args.repeats,
                "load_average_before": load_before, "load_average_after": os.getloadavg(),
-               "all_done": all(s == "done" for s in site["statuses"]),
-               "equal_to_analyze_alone": sum(equal), "errors": site["errors"],
-               "site_s": site["elapsed_s"], "evaluate_s": evaluated["elapsed_s"],
-               "site_over_evaluate": round(site["elapsed_s"] / evaluated["elapsed_s"], 3),
-               **{k: site[k] for k in ("page_requests", "page_median_ms", "page_p95_ms",
-                                       "page_max_ms", "per_page_median_ms")},
-               "tables_equal": {name: _same_tables(site["tables"][name],
-                                                   evaluated["tables"][name])
-                                for name in ("table1", "table2")}}
+               "all_done": all(s == "done" for site in sites for s in site["statuses"]),
+               "equal_to_analyze_alone": equal,
+               "errors": [e for site in sites for e in site["errors"]],
+               "site_s": [site["elapsed_s"] for site in sites],
+               "evaluate_s": [evaluated["elapsed_s"] for evaluated in evaluations],
+               "site_over_evaluate": round(site_s / evaluate_s, 3),
+               "server_cpu_s": [site["server_cpu_s"] for site in sites],
+               "site_workers_cpu_s": [site["workers_cpu_s"] for site in sites],
+               "evaluate_cpu_s": [evaluated["cpu_s"] for evaluated in evaluations],
+               **{k: pages[k] for k in ("page_requests", "page_median_ms", "page_p95_ms",
+                                        "page_max_ms", "per_page_median_ms")},
+               "tables_equal": [{name: _same_tables(site["tables"][name],
+                                                    evaluated["tables"][name])
+                                 for name in ("table1", "table2")}
+                                for site, evaluated in zip(sites, evaluations)]}
     path = save_results("web_load", results)
     print(json.dumps(results, indent=2))
     print(f"wrote {path}")

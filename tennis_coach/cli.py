@@ -52,13 +52,16 @@ def _add_pose_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_chunk_options(parser: argparse.ArgumentParser) -> None:
-    """--workers and --keep-cache: how a long clip's pose runs in chunks."""
+    """--workers, --keep-cache and --scheduler: how a long clip's pose runs in chunks."""
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes for a long clip's pose, run in chunks "
                              "(default: one per core)")
     parser.add_argument("--keep-cache", action="store_true",
                         help="keep a long clip's finished chunks after the run (default: "
                              "removed when it completes; a killed run resumes from them)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run a long clip's chunks as tasks on this Dask scheduler (its "
+                             "workers must read the clip at the same path)")
 
 
 def _factor_or_auto(text: str) -> float | str:

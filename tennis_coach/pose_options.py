@@ -41,7 +41,7 @@ class PoseOptions:
     @classmethod
     def from_config(cls, path: Path | None = None, *, cutoff_hz: float | None = None,
                     workers: int | None = None, keep_cache: bool | None = None,
-                    **changes: Any) -> "PoseOptions":
+                    scheduler: str | None = None, **changes: Any) -> "PoseOptions":
         """Packaged defaults, then the TOML file at `path`, then the given non-None options.
 
         Values from the file are checked naming the file, options naming the option
@@ -59,8 +59,8 @@ class PoseOptions:
         if cutoff_hz is not None:
             options = replace(options, kinematics=replace(options.kinematics, cutoff_hz=cutoff_hz))
             given["cutoff_hz"] = cutoff_hz
-        chunking = {k: v for k, v in (("workers", workers), ("keep_cache", keep_cache))
-                    if v is not None}
+        chunking = {k: v for k, v in (("workers", workers), ("keep_cache", keep_cache),
+                                      ("scheduler", scheduler)) if v is not None}
         options = replace(options, chunks=replace(options.chunks, **chunking))
         given.update(chunking)
         _check_values(options, None, given)

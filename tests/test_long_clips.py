@@ -1,4 +1,5 @@
-"""A long clip's pose in chunks (issue 22): the plan, stitching, the cache, worker processes.
+"""A long clip's pose in chunks (issue 22): the plan, stitching, the cache, worker processes,
+Dask tasks.
 
 The pose tests run on a generated clip of 150 frames (three repeated strokes) split into three
 chunks, against the one-process run of the same clip.
@@ -11,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from tennis_coach import pipeline
 from tennis_coach.kinematics import clean
 from tennis_coach.pipeline import PoseOptions, extract_skeleton, release_chunks
@@ -88,6 +90,49 @@ def test_one_progress_count_over_the_whole_clip(in_chunks):
 def test_worker_processes_give_the_skeleton_of_one_process(clip, in_chunks, tmp_path):
     three = extract_skeleton(clip, chunked(tmp_path, workers=3))  # the same 3 chunks
     assert np.array_equal(three.skeleton.points, in_chunks[0].skeleton.points, equal_nan=True)
+
+
+def test_chunks_as_tasks_on_a_dask_cluster_give_the_skeleton_of_worker_processes(
+        clip, in_chunks, tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    from tennis_coach.pose.chunked import CHUNK_TOPIC
+
+    heard = []
+    pipeline.FRAME_LISTENERS.append(lambda done, total: heard.append((done, total)))
+    try:
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                          dashboard_address=":0") as cluster, Client(cluster) as client:
+            options = chunked(tmp_path, workers=1)
+            options = replace(options, chunks=replace(options.chunks,
+                                                      scheduler=cluster.scheduler_address))
+            run = extract_skeleton(clip, options)
+            reported = {message["index"] for _, message in client.get_events(CHUNK_TOPIC)}
+    finally:
+        pipeline.FRAME_LISTENERS.pop()
+    assert np.array_equal(run.skeleton.points, in_chunks[0].skeleton.points, equal_nan=True)
+    assert reported == {0, 1, 2}  # every chunk ran on the cluster's workers
+    assert heard[-1] == (150, 150) and [d for d, _ in heard] == sorted(d for d, _ in heard)
+    cache = ChunkCache(options.chunks.cache_root(), clip, options)
+    assert all(cache.has(chunk) for chunk in pipeline.chunk_plan(probe(clip), options)[0])
+
+
+def test_no_scheduler_at_the_address_is_one_line_naming_the_option(clip, tmp_path,
+                                                                    monkeypatch):
+    from tennis_coach.pose import chunked as chunked_module
+
+    monkeypatch.setattr(chunked_module, "CONNECT_TIMEOUT_S", 0.5)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    config = tmp_path / "chunks.toml"
+    config.write_text(f"[chunks]\nchunk_frames = {CHUNK_FRAMES}\noverlap_frames = "
+                      f"{OVERLAP_FRAMES}\nchunk_multiple = 1\n")
+    for address, why in (("tcp://127.0.0.1:1", "Timed out"), ("nowhere", "port")):
+        result = run_cli("analyze", str(clip), "-o", str(tmp_path), "--config", str(config),
+                         "--scheduler", address, "--quiet")
+        assert result.returncode == 2, result.stderr
+        line, = result.stderr.splitlines()
+        assert line.startswith(f"tennis-coach: error: --scheduler: no Dask scheduler at "
+                               f"'{address}'") and why in line
 
 
 def test_a_killed_run_computes_only_the_missing_chunks(clip, in_chunks, tmp_path, monkeypatch):

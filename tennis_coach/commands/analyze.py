@@ -19,7 +19,8 @@ def run(args: argparse.Namespace) -> None:
     options = PoseOptions.from_config(args.config, use_crop=False if args.no_crop else None,
                                       slow_motion=None if auto else args.slow_motion,
                                       handedness=args.handedness, player=args.player,
-                                      workers=args.workers, keep_cache=args.keep_cache or None)
+                                      workers=args.workers, keep_cache=args.keep_cache or None,
+                                      scheduler=args.scheduler)
     correction = None if args.no_correction else load_correction_config(
         args.config, mode=args.mode, body_mass_kg=args.body_mass_kg)
     run_analyze_command(args.clip, args.outdir, args.model, options.handedness, options,

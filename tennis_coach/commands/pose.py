@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> None:
         slow_motion=None if args.slow_motion == "auto" else args.slow_motion,
         use_crop=False if args.no_crop else None,
         player=args.player, workers=args.workers, keep_cache=args.keep_cache or None,
+        scheduler=args.scheduler,
     )
     run_pose_command(args.clip, args.outdir, options, write_video=args.video,
                      progress=not args.quiet, auto_slow_motion=args.slow_motion == "auto")

@@ -19,17 +19,18 @@ from typing import Any
 from tennis_coach.evaluation.store import ClipStore
 from tennis_coach.evaluation.tasks import ClipTask
 from tennis_coach.evaluation.worker import analyze_clip
+from tennis_coach.pose.chunked import scheduler_client
 
 
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
-    """A client of the cluster at `scheduler`, or of a new local cluster of `workers` single-
-    threaded worker processes (default: one per core; its HTTP server on a free port, so that
-    batches can run side by side), closed at the end."""
+    """A client of the cluster at `scheduler` (InputError when none answers), or of a new
+    local cluster of `workers` single-threaded worker processes (default: one per core; its
+    HTTP server on a free port, so that batches can run side by side), closed at the end."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler) as client:
+        with scheduler_client(scheduler) as client:
             yield client
         return
     n_workers = workers or os.cpu_count() or 1

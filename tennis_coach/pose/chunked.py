@@ -1,29 +1,39 @@
-"""A long clip's chunks (`pose.chunks`) on every core: worker processes, one progress bar.
+"""A long clip's chunks (`pose.chunks`) on every core, or on a Dask cluster; one progress bar.
 
 `run_chunks` computes the chunks still missing from the cache (`ChunkCache`) with `read` (the
-pipeline's `read_raw_pose`) on `workers` forked processes (spawned beside other threads); with
-one worker, or inside a daemonic process such as a batch worker (which may not start processes
-and has one core of its own), in this process one after the other. It shows one bar over the
-whole clip and returns the stitched `RawPose` of every chunk.
+pipeline's `read_raw_pose`):
+- with `ChunkOptions.scheduler`, as tasks on the Dask cluster at that address: each worker
+  reads its chunk of the clip by path (a shared folder on a remote cluster) and returns its raw
+  pose, which is stored in this machine's cache as it arrives; progress comes through Dask's
+  event log (`CHUNK_TOPIC`);
+- else on `workers` forked processes (spawned beside other threads);
+- with one worker, or inside a daemonic process such as a batch worker (which may not start
+  processes and has one core of its own), in this process one after the other.
+It shows one bar over the whole clip and returns the stitched `RawPose` of every chunk.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import pickle
 import queue
 import threading
 import time
-from collections.abc import Callable
+import uuid
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from tennis_coach.errors import InputError
 from tennis_coach.pose.chunks import Chunk, ChunkCache, RawPose, stitch
 
 REPORT_EVERY_FRAMES = 10  # a worker reports its progress every this many frames
 POLL_S = 0.5
+CHUNK_TOPIC = "tennis_coach.chunks"  # Dask event log topic of the chunks' progress
+CONNECT_TIMEOUT_S = 10  # how long a scheduler has to answer
 # read(path, info, options, progress, listeners) -> RawPose of options' frame range
 Reader = Callable[..., RawPose]
 Listener = Callable[[int, "int | None"], None]
@@ -50,7 +60,9 @@ def run_chunks(path: str | Path, info: Any, options: Any, chunks: list[Chunk], w
         return _Progress(chunks, missing, progress, Path(path).name, listeners or [])
 
     job = (path, info, options, cache, read)
-    if workers > 1 and len(missing) > 1:
+    if options.chunks.scheduler is not None and missing:
+        _run_on_dask(job, missing, tracker(), options.chunks.scheduler)
+    elif workers > 1 and len(missing) > 1:
         _run_on_workers(job, missing, tracker, workers)
     else:
         _run_here(job, missing, tracker())
@@ -61,11 +73,73 @@ def run_chunks(path: str | Path, info: Any, options: Any, chunks: list[Chunk], w
 
 
 def _compute(job: tuple, chunk: Chunk, listener: Listener) -> None:
-    """Read one chunk (its warm-up, then its own frames) and store it in the cache."""
+    """Read one chunk and store it in the cache."""
     path, info, options, cache, read = job
-    chunk_options = replace(options, start_frame=chunk.read_from,
-                            end_frame=None if chunk.last else chunk.end)
-    cache.save(chunk, read(path, info, chunk_options, False, [listener]))
+    cache.save(chunk, read(path, info, _chunk_options(options, chunk), False, [listener]))
+
+
+def _chunk_options(options: Any, chunk: Chunk) -> Any:
+    """The pose options of one chunk's frames: its warm-up, then its own frames."""
+    return replace(options, start_frame=chunk.read_from,
+                   end_frame=None if chunk.last else chunk.end)
+
+
+@contextlib.contextmanager
+def scheduler_client(address: str) -> Iterator[Any]:
+    """A Dask client of the scheduler at `address`, closed at the end; InputError naming
+    `--scheduler` when the address is malformed or no scheduler answers there."""
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, ValueError) as error:
+        raise InputError("--scheduler", f"no Dask scheduler at {address!r}: {error}") from None
+    with client:
+        yield client
+
+
+def _run_on_dask(job: tuple, missing: list[Chunk], tracker: "_Progress", address: str) -> None:
+    """The missing chunks as tasks on the cluster at `address`, each stored here as it
+    arrives (a killed run keeps them); the first failed chunk's error is raised here."""
+    from distributed import as_completed
+
+    path, info, options, cache, read = job
+    run = uuid.uuid4().hex  # this run's events, among other runs' on the same cluster
+
+    def heard(event: tuple) -> None:  # on the client's thread
+        message = event[1]
+        if message.get("run") == run:
+            tracker.frames(message["index"], message["read"])
+
+    try:
+        with scheduler_client(address) as client:
+            client.subscribe_topic(CHUNK_TOPIC, heard)
+            futures = {client.submit(_dask_chunk, path, info, _chunk_options(options, chunk),
+                                     read, run, chunk.index, pure=False,
+                                     key=f"pose-chunk-{run}-{chunk.name}"): chunk
+                       for chunk in missing}
+            for future in as_completed(futures):
+                chunk = futures[future]
+                cache.save(chunk, future.result())
+                tracker.done(chunk.index)
+            client.unsubscribe_topic(CHUNK_TOPIC)
+    finally:
+        tracker.close()
+
+
+def _dask_chunk(path: str | Path, info: Any, options: Any, read: Reader, run: str,
+                index: int) -> RawPose:
+    """A Dask task: one chunk's raw pose, its progress sent to the event log."""
+    import cv2
+    from distributed import get_worker
+
+    cv2.setNumThreads(1)  # as in a worker process: each worker's chunk on one core
+    worker = get_worker()
+
+    def report(n_read: int, total: int | None) -> None:
+        if n_read % REPORT_EVERY_FRAMES == 0 or n_read == total:
+            worker.log_event(CHUNK_TOPIC, {"run": run, "index": index, "read": n_read})
+    return read(path, info, options, False, [report])
 
 
 def _run_here(job: tuple, missing: list[Chunk], tracker: "_Progress") -> None:
@@ -168,12 +242,17 @@ class _Progress:
         self.total = sum(chunk.end - chunk.start for chunk in chunks)
         self.n_done = self.total - sum(chunk.end - chunk.start for chunk in missing)
         self.listeners = listeners
+        self.lock = threading.Lock()  # a Dask client's thread reports too
         # disable=None: a bar on a terminal, none in logs or CI (as the one-process bar)
         self.bar = tqdm(total=self.total, initial=self.n_done, unit="frame", desc=name,
                         disable=None if enabled else True, leave=False)
 
     def frames(self, index: int, n_read: int) -> None:
-        """Chunk `index` has read `n_read` frames (its warm-up first)."""
+        """Chunk `index` has read `n_read` frames (its warm-up first); from any thread."""
+        with self.lock:
+            self._frames(index, n_read)
+
+    def _frames(self, index: int, n_read: int) -> None:
         chunk = self.chunks[index]
         size = chunk.end - chunk.start
         before = min(max(0, self.read[index] - chunk.warmup_frames), size)

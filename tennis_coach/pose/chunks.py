@@ -46,6 +46,9 @@ class ChunkOptions:
     # 1, 2 or 4 workers: the same skeleton, an even share)
     chunk_multiple: int = 4
     workers: int | None = None  # worker processes (None: one per core)
+    # run the chunks as tasks on the Dask cluster at this address instead (its workers read
+    # the clip by the same path); None: worker processes here
+    scheduler: str | None = None
     keep_cache: bool = False  # keep the finished chunks after the run
     cache_dir: Path | None = None  # None: $XDG_CACHE_HOME/tennis_coach/chunks
 
