@@ -147,6 +147,26 @@ def test_analyze_errors_are_one_line_and_exit_2(tmp_path, capsys, args, message)
     assert message in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.parametrize("name, content, problem", [
+    ("missing.mp4", None, "file not found"),
+    ("text.mp4", "not a video", "not a video OpenCV can decode (unknown format or corrupt)"),
+    ("missing.json", None, "file not found"),
+])
+def test_a_bad_clip_is_reported_before_any_model_loads(tmp_path, capsys, monkeypatch, name,
+                                                       content, problem):
+    from tennis_coach import analysis
+    from tennis_coach.cli import main
+
+    def no_loading(*args):
+        raise AssertionError("a model was loaded for a clip that cannot be read")
+    monkeypatch.setattr(analysis, "_load_models", no_loading)
+    monkeypatch.setattr(analysis, "_library", no_loading)
+    clip = tmp_path / name
+    if content is not None:
+        clip.write_text(content)
+    assert main(["analyze", str(clip), "-o", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.strip() == f"tennis-coach: error: {clip}: {problem}"
+
 
 def test_a_slow_volley_like_stroke_is_found():
     """A stroke four times slower than the rally's (peak wrist speed near 2 torso lengths/s,
