@@ -173,7 +173,8 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
     likely (a `ContactModel` or its file; default: the shipped one; False: the segmenter's
     wrist-speed peak).
     """
-    from tennis_coach.pipeline import KEYPOINT_SUFFIXES, PoseOptions, at_real_time, release_chunks
+    from tennis_coach.pipeline import (KEYPOINT_SUFFIXES, PoseOptions, at_real_time,
+                                       check_clip, release_chunks)
     from tennis_coach.slow_motion import check_measurable_input, factor_from_balls
 
     options = pose_options or PoseOptions()
@@ -188,7 +189,7 @@ def analyze(path: str | Path, model: StrokeModel | str | Path | None = None,
                             and Path(path).suffix.lower() not in KEYPOINT_SUFFIXES)
     if handedness not in ("auto", "right", "left"):
         raise InputError(None, f"handedness must be auto, right or left, got {handedness!r}")
-    _check_clip(path)
+    check_clip(path)
     library, reference_name = _library(reference) if correction else (None, "")
     if library is not None and stroke_class is not None and library.get(stroke_class) is None:
         raise InputError(None, f"no reference for stroke class {stroke_class!r} in the library "
@@ -279,19 +280,6 @@ def one_hit_per_overhead(results: list[StrokeResult], strokes: list[Stroke], fps
                     and strokes[k + 1].contact - strokes[k].contact < OVERHEAD_GAP_S * fps)]
     return ([replace(results[k], index=n) for n, k in enumerate(kept)],
             [strokes[k] for k in kept])
-
-
-def _check_clip(path: str | Path) -> None:
-    """InputError for a clip that is missing, a folder or not a video, before any model
-    loads (a keypoint file's content is checked when it is read)."""
-    from tennis_coach.pipeline import KEYPOINT_SUFFIXES
-    from tennis_coach.pose.file_values import check_file
-    from tennis_coach.video import probe
-
-    if Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
-        check_file(Path(path))
-    else:
-        probe(path)
 
 
 def _check_model_paths(model: Any, hand_model: Any, contact_model: Any) -> None:

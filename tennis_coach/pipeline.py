@@ -22,6 +22,7 @@ from tennis_coach.errors import InputError
 from tennis_coach.foreground import RegionGrower
 from tennis_coach.pose.chunked import effective_workers, run_chunks
 from tennis_coach.pose.chunks import Chunk, ChunkCache, RawPose, plan_chunks
+from tennis_coach.pose.file_values import check_file
 from tennis_coach.pose.sequence import SkeletonSequence, load_keypoints
 from tennis_coach.pose.skeleton import BLAZEPOSE_LANDMARKS
 from tennis_coach.pose_options import PoseOptions, check_cutoff
@@ -297,6 +298,15 @@ class PoseResult:
     velocities: pd.DataFrame
     handedness: str
     report: kinematics.CleaningReport
+
+
+def check_clip(path: str | Path) -> None:
+    """InputError for a clip that is missing, a folder or not a video, before any work (a
+    keypoint file's content is checked when it is read)."""
+    if Path(path).suffix.lower() in KEYPOINT_SUFFIXES:
+        check_file(Path(path))
+    else:
+        probe(path)
 
 
 def load_skeleton(path: str | Path, options: PoseOptions = PoseOptions(),

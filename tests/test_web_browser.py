@@ -49,8 +49,14 @@ def _flow(page, url: str, clip: Path) -> None:
     page.fill("#add-student input[name=name]", "Ana")
     page.click("text=Add student")
     page.wait_for_selector("#student-name")
+    asked = []  # the status requests of the student page
+    page.on("request", lambda request: asked.append(request.url)
+            if "/api/" in request.url and request.method == "GET" else None)
     page.set_input_files(".drop input[type=file]", str(clip))
     done = page.wait_for_selector("li.clip[data-state=done]", timeout=120_000)
+    # one request for all the page's clips (students/N/clips), never one per clip
+    assert asked and all(u.split("/api/")[1].split("/")[2] == "students" and
+                         u.endswith("/clips") for u in asked), asked
     assert done.eval_on_selector("progress", "p => p.value === p.max")
     assert "score" in done.inner_text()
     page.screenshot(path=str(ARTIFACTS / "upload.png"), full_page=True)

@@ -50,13 +50,40 @@ var TennisCoach = (function () {
         });
       }).then(function (made) {
         li.querySelector("a").href = made.url;
-        li.dataset.status = made.status_url;
-        poll(li);
+        li.dataset.clip = made.clip;
+        watch();
       }).catch(function (error) {
         li.classList.add("failed");
         li.querySelector("progress").value = 0;
         text(li.querySelector(".state"), "refused: " + error.message);
       });
+  }
+
+  // The student page asks for all its clips' states in one request (every 400 ms while one
+  // is unfinished), not one request per clip: 30 uploads make 2.5 requests a second, not 75.
+  var statusesUrl = null, timer = null;
+
+  function watch(delay) {
+    if (statusesUrl && timer === null) { timer = setTimeout(refresh, delay || 0); }
+  }
+
+  function unfinished() {
+    return Array.prototype.some.call(document.querySelectorAll("li.clip[data-clip]"),
+      function (li) { return li.dataset.state !== "done" && li.dataset.state !== "failed"; });
+  }
+
+  function refresh() {
+    fetch(statusesUrl, {credentials: "same-origin"}).then(function (r) {
+      if (!r.ok) { throw new Error(r.status + " " + r.statusText); }
+      return r.json();
+    }).then(function (states) {
+      timer = null;
+      states.forEach(function (s) {
+        var li = document.querySelector('li.clip[data-clip="' + s.clip + '"]');
+        if (li) { showStatus(li, s); }
+      });
+      if (unfinished()) { watch(400); }
+    }).catch(function () { timer = null; watch(1500); });
   }
 
   function studentPage() {
@@ -73,7 +100,9 @@ var TennisCoach = (function () {
         input.value = "";
       });
     });
-    document.querySelectorAll("li.clip[data-status]").forEach(function (li) { poll(li); });
+    var sessions = document.querySelector(".sessions[data-statuses]");
+    statusesUrl = sessions ? sessions.dataset.statuses : null;
+    watch();
   }
 
   function clipPage() {
