@@ -25,6 +25,9 @@ import numpy as np
 from tennis_coach.video import DEFAULT_MAX_SIDE_PX, Frame, iter_frames, probe
 
 BALL_DIAMETER_M = 0.067
+SAMPLE_WINDOWS = 4  # a long clip's ball is looked for in this many windows (`sample_frames`)
+# frames of a long clip read for the slow-motion factor (in `SAMPLE_WINDOWS` windows of 450)
+LONG_CLIP_SAMPLE_FRAMES = 1800
 
 
 @dataclass(frozen=True)
@@ -80,11 +83,21 @@ class _Frame:
     offset_px: np.ndarray  # camera offset against the first frame, in this frame's pixels
 
 
+@dataclass(frozen=True)
+class _Place:
+    """Where a frame's candidates were found: what linking needs of the frame, without its
+    pictures (a long clip's frames are not kept)."""
+
+    index: int
+    step: int
+    offset_px: np.ndarray
+
+
 def find_balls(frames: Iterable[Frame], fps: float, config: BallConfig = BallConfig()
                ) -> BallDetections:
     """Ball tracks of a clip's frames (any length; three frames held at a time)."""
     window: list[_Frame] = []
-    candidates: list[tuple[_Frame, list[tuple[float, float, float]]]] = []
+    candidates: list[tuple[_Place, list[tuple[float, float, float]]]] = []
     previous_small, offset, scale, original_scale = None, np.zeros(2), 1.0, 1.0
     for step, frame in enumerate(frames):
         if previous_small is None:
@@ -97,18 +110,39 @@ def find_balls(frames: Iterable[Frame], fps: float, config: BallConfig = BallCon
             frame.index, step, cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY).astype(np.int16),
             cv2.cvtColor(frame.image, cv2.COLOR_BGR2HSV), offset)])[-3:]
         if len(window) == 3:
-            candidates.append((window[1], _candidates(*window, config)))
+            middle = window[1]
+            candidates.append((_Place(middle.index, middle.step, middle.offset_px),
+                               _candidates(*window, config)))
         original_scale = frame.scale
     tracks = [_as_track(t, original_scale) for t in _link(candidates, config)]
     return BallDetections(tracks, window[-1].step + 1 if window else 0, fps)
 
 
 def find_balls_in_clip(path: str | Path, start_frame: int = 0, end_frame: int | None = None,
-                      max_side_px: int = DEFAULT_MAX_SIDE_PX, config: BallConfig = BallConfig()
-                      ) -> BallDetections:
-    """Ball tracks of a video's frames [start_frame, end_frame), read as the pose reads them."""
-    frames = iter_frames(path, start_frame, end_frame, max_side_px)
-    return find_balls(frames, probe(path).fps, config)
+                      max_side_px: int = DEFAULT_MAX_SIDE_PX, config: BallConfig = BallConfig(),
+                      sample_frames: int | None = None) -> BallDetections:
+    """Ball tracks of a video's frames [start_frame, end_frame), read as the pose reads them.
+
+    With `sample_frames`, a longer range is read in `SAMPLE_WINDOWS` windows spread evenly
+    over it, `sample_frames` frames in all: the slow-motion factor needs a few ball flights,
+    not every frame of an hour's lesson."""
+    info = probe(path)
+    end = min(end_frame or info.n_frames, info.n_frames)
+    if sample_frames is None or not info.n_frames or end - start_frame <= sample_frames:
+        return find_balls(iter_frames(path, start_frame, end_frame, max_side_px), info.fps, config)
+    parts = [find_balls(iter_frames(path, a, b, max_side_px), info.fps, config)
+             for a, b in sample_windows(start_frame, end, sample_frames)]
+    return BallDetections([track for part in parts for track in part.tracks],
+                          sum(part.n_frames for part in parts), info.fps)
+
+
+def sample_windows(start: int, end: int, sample_frames: int) -> list[tuple[int, int]]:
+    """`SAMPLE_WINDOWS` frame ranges of `sample_frames` frames in all, centred in equal parts
+    of [start, end)."""
+    size = sample_frames // SAMPLE_WINDOWS
+    part = (end - start) / SAMPLE_WINDOWS
+    firsts = [start + round((k + 0.5) * part - size / 2) for k in range(SAMPLE_WINDOWS)]
+    return [(first, first + size) for first in firsts]
 
 
 def _small_gray(image: np.ndarray, scale: float) -> np.ndarray:
@@ -172,7 +206,7 @@ def _diameter_px(xs: np.ndarray, ys: np.ndarray) -> float:
     return 4.0 * float(np.sqrt(max(smallest, 1 / 16)))
 
 
-def _link(candidates: list[tuple[_Frame, list[tuple[float, float, float]]]],
+def _link(candidates: list[tuple[_Place, list[tuple[float, float, float]]]],
           config: BallConfig) -> list[list[tuple[float, ...]]]:
     """Tracks by nearest neighbour to each track's constant-velocity prediction; a point is
     (frame number, step, scene x, y, image x, y, diameter, camera offset x, y)."""

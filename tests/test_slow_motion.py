@@ -164,3 +164,31 @@ def test_pose_auto_on_a_clip_without_a_ball_assumes_real_time(tmp_path):
     refused = run_cli("pose", str(keypoints), "-o", str(tmp_path / "again"), "--slow-motion",
                       "auto")
     assert refused.returncode == 2 and "--slow-motion auto needs a video" in refused.stderr
+
+
+def test_a_long_clip_is_measured_on_a_sample_of_its_frames(tmp_path, monkeypatch):
+    """A lesson-long clip: the ball is looked for in 4 windows spread over it, not in every
+    frame, and the factor is still the clip's."""
+    from tennis_coach import ball, slow_motion
+
+    one = tmp_path / "flight.mp4"
+    flight_clip(one, 4.0, n_frames=80)
+    capture = cv2.VideoCapture(str(one))
+    frames = [image for ok, image in iter(capture.read, (False, None)) if ok]
+    capture.release()
+    long = tmp_path / "lesson.mp4"
+    writer = cv2.VideoWriter(str(long), cv2.VideoWriter_fourcc(*"mp4v"), FPS, SIZE)
+    for _ in range(12):  # 960 frames, a flight every 80
+        for image in frames:
+            writer.write(image)
+    writer.release()
+    windows = ball.sample_windows(0, 960, 680)
+    assert windows == [(35, 205), (275, 445), (515, 685), (755, 925)]
+    monkeypatch.setattr(slow_motion, "LONG_CLIP_SAMPLE_FRAMES", 680)
+    read = []
+    find = ball.find_balls
+    monkeypatch.setattr(ball, "find_balls", lambda frames, *rest: find(
+        (read.append(f.index) or f for f in frames), *rest))
+    estimate = estimate_slow_motion(long)
+    assert sorted(read) == [k for a, b in windows for k in range(a, b)]
+    assert estimate.measured and estimate.factor == pytest.approx(4.0, rel=0.15)
