@@ -1,4 +1,8 @@
-"""Helpers shared by the bench scripts: where the real data is, and result files."""
+"""Helpers shared by the bench scripts: where the real data is, and result files.
+
+The scripts start Python subprocesses with `-P` (`python -P -m tennis_coach.cli ...`): without
+it `-m` and `-c` put the current folder first on sys.path, so a before/after run from one
+checkout's folder with PYTHONPATH=<other worktree> read the current folder's code."""
 
 from __future__ import annotations
 

@@ -312,7 +312,7 @@ def cases(inputs: dict[str, Path], work: Path) -> list[Case]:
         code = ("import os, signal, sys\nfrom tennis_coach.files import atomic_path\n"
                 "with atomic_path(sys.argv[1]) as tmp:\n    tmp.write_text('half')\n"
                 "    os.kill(os.getpid(), signal.SIGKILL)\n")
-        subprocess.run([sys.executable, "-c", code, str(outdir / "stroke.annotated.mp4")])
+        subprocess.run([sys.executable, "-P", "-c", code, str(outdir / "stroke.annotated.mp4")])
 
     corpus = [
         # already handled before issue 10
@@ -507,7 +507,7 @@ def short_counts(runs: list[Run]) -> dict[str, Any]:
 
 
 def _pose(clip: str, outdir: Path) -> None:
-    subprocess.run([sys.executable, "-m", "tennis_coach.cli", "pose", clip, "-o", str(outdir),
+    subprocess.run([sys.executable, "-P", "-m", "tennis_coach.cli", "pose", clip, "-o", str(outdir),
                     "--quiet"], check=True, timeout=TIMEOUT_S)
 
 
@@ -517,7 +517,7 @@ def run_case(case: Case, work: Path, marker: Path) -> Run:
     argv = [a.format(out=outdir, work=work) for a in case.argv]
     if case.setup:
         case.setup()
-    done = subprocess.run([sys.executable, "-m", "tennis_coach.cli", *argv], cwd=work,
+    done = subprocess.run([sys.executable, "-P", "-m", "tennis_coach.cli", *argv], cwd=work,
                           capture_output=True, text=True, timeout=TIMEOUT_S,
                           env={**os.environ, "PYTHONWARNINGS": "default"})
     run = Run(case, outdir, done.returncode, done.stdout, done.stderr)

@@ -97,7 +97,7 @@ def measure_compile() -> dict[str, dict[str, float]]:
     """Wall seconds of the first simulate() in a fresh process: compiling, then from the cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        runs = [json.loads(subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, cwd=ROOT,
+        runs = [json.loads(subprocess.run([sys.executable, "-P", "-c", FIRST_CALL], env=env, cwd=ROOT,
                                           check=True, capture_output=True, text=True).stdout)
                 for _ in range(2)]
     return {"compiling": runs[0], "from_cache": runs[1]}

@@ -37,7 +37,7 @@ THETIS_CLASS = {"backhand": "backhand", "foreopen": "forehand", "serkick": "serv
 KERNEL_TRAJECTORIES = 1000
 KERNEL_DURATION_S = 2.0
 KERNEL_REPEATS = 3
-CLI = [sys.executable, "-m", "tennis_coach.cli"]
+CLI = [sys.executable, "-P", "-m", "tennis_coach.cli"]
 
 
 def run_kernel() -> dict:
@@ -201,7 +201,7 @@ def _analyze_in_one_process(clips: pd.DataFrame) -> float:
               "print(time.perf_counter() - started)\n")
     listing = RESULTS / "evaluate_class" / "in_process.csv"
     clips[["path", "stroke"]].to_csv(listing, index=False)
-    done = subprocess.run([sys.executable, "-c", script, str(listing)], check=True,
+    done = subprocess.run([sys.executable, "-P", "-c", script, str(listing)], check=True,
                           capture_output=True, text=True)
     return float(done.stdout.split()[-1])
 

@@ -105,7 +105,7 @@ def heavy_lock():
 
 def command(clip: Path, outdir: Path, workers: int | None, config: Path | None = None,
             scheduler: str | None = None) -> list:
-    cmd = [sys.executable, "-m", "tennis_coach.cli", "analyze", str(clip), "-o", str(outdir),
+    cmd = [sys.executable, "-P", "-m", "tennis_coach.cli", "analyze", str(clip), "-o", str(outdir),
            "--slow-motion", "4", "--quiet"]
     cmd += [] if workers is None else ["--workers", str(workers)]
     cmd += [] if scheduler is None else ["--scheduler", scheduler]

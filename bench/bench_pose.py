@@ -226,7 +226,7 @@ def bare_loop_process(clip: Path) -> float:
     from tennis_coach.video import probe
 
     code = "import sys\nclip_path = sys.argv[1]\n" + BARE_LOOP
-    return probe(clip).n_frames / _timed_process([sys.executable, "-c", code, str(clip)])
+    return probe(clip).n_frames / _timed_process([sys.executable, "-P", "-c", code, str(clip)])
 
 
 def pose_process(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> float:
@@ -234,7 +234,7 @@ def pose_process(clip: Path, outdir: Path, options: tuple[str, ...] = ()) -> flo
     from tennis_coach.video import probe
 
     return probe(clip).n_frames / _timed_process(
-        [sys.executable, "-m", "tennis_coach.cli", "pose", str(clip), "-o", str(outdir),
+        [sys.executable, "-P", "-m", "tennis_coach.cli", "pose", str(clip), "-o", str(outdir),
          "--quiet", *options])
 
 

@@ -42,7 +42,7 @@ from _shared import RESULTS, ROOT, save_results
 sys.path.insert(0, str(ROOT / "tests"))
 from web_support import Server, make_class, upload  # noqa: E402
 
-CLI = [sys.executable, "-m", "tennis_coach.cli"]
+CLI = [sys.executable, "-P", "-m", "tennis_coach.cli"]
 SESSIONS = ("before", "week 2", "after")
 MAX_PAGE_REQUESTS = 3000
 PAGE_PAUSE_S = 0.2  # five page loads a second: a class of teachers clicking, not a flood
