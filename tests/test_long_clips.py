@@ -117,6 +117,27 @@ def test_chunks_as_tasks_on_a_dask_cluster_give_the_skeleton_of_worker_processes
     assert all(cache.has(chunk) for chunk in pipeline.chunk_plan(probe(clip), options)[0])
 
 
+def test_a_clip_a_cluster_worker_cannot_read_says_so(clip, tmp_path):
+    from dask.distributed import LocalCluster
+
+    from tennis_coach.errors import InputError
+    from tennis_coach.pose.chunked import run_chunks
+
+    def unreadable(path, *rest):
+        raise InputError(path, "file not found")
+
+    options = chunked(tmp_path, workers=1)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=":0") as cluster:
+        options = replace(options, chunks=replace(options.chunks,
+                                                  scheduler=cluster.scheduler_address))
+        chunks = pipeline.chunk_plan(probe(clip), options)[0]
+        with pytest.raises(InputError) as raised:
+            run_chunks(clip, probe(clip), options, chunks, 1, unreadable)
+    assert str(raised.value) == (f"{clip}: file not found (as read by a worker of the cluster "
+                                 f"at {cluster.scheduler_address})")
+
+
 def test_no_scheduler_at_the_address_is_one_line_naming_the_option(clip, tmp_path,
                                                                     monkeypatch):
     from tennis_coach.pose import chunked as chunked_module

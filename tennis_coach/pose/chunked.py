@@ -120,11 +120,21 @@ def _run_on_dask(job: tuple, missing: list[Chunk], tracker: "_Progress", address
                        for chunk in missing}
             for future in as_completed(futures):
                 chunk = futures[future]
-                cache.save(chunk, future.result())
+                cache.save(chunk, _worker_result(future, address))
                 tracker.done(chunk.index)
             client.unsubscribe_topic(CHUNK_TOPIC)
     finally:
         tracker.close()
+
+
+def _worker_result(future: Any, address: str) -> RawPose:
+    """A chunk task's raw pose; its InputError says the cluster's worker read the clip (a
+    remote worker must see it at the same path)."""
+    try:
+        return future.result()
+    except InputError as error:
+        raise InputError(error.path, f"{error.problem} (as read by a worker of the cluster at "
+                                     f"{address})") from None
 
 
 def _dask_chunk(path: str | Path, info: Any, options: Any, read: Reader, run: str,
