@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tennis_coach.ball import LONG_CLIP_SAMPLE_FRAMES, BallDetections, find_balls_in_clip
 from tennis_coach.classify.confidence import is_uncertain, likeliest, ranked, uncertain_text
 from tennis_coach.correction.chains import StrokeAngles
 from tennis_coach.correction.config import CorrectionConfig
@@ -42,6 +41,7 @@ from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.segment import SegmentConfig, Stroke, short_clip_reason, side_and_strokes
 
 if TYPE_CHECKING:
+    from tennis_coach.ball import BallDetections
     from tennis_coach.classify.contact import ContactModel
     from tennis_coach.classify.handedness import HandModel
     from tennis_coach.classify.model_files import StrokeModel
@@ -342,8 +342,9 @@ def _skeleton_and_models(path: str | Path, options: Any, progress: bool, model: 
 
 def _find_balls(path: str | Path, options: Any) -> BallDetections:
     """The ball tracks of the frames the pose reads (a long clip's: a sample of them)."""
-    return find_balls_in_clip(path, options.start_frame, options.end_frame, options.max_side_px,
-                              sample_frames=LONG_CLIP_SAMPLE_FRAMES)
+    from tennis_coach.ball import find_balls_in_clip
+
+    return find_balls_in_clip(path, options.start_frame, options.end_frame, options.max_side_px)
 
 
 def _can_fork(path: str | Path) -> bool:

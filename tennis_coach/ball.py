@@ -120,12 +120,12 @@ def find_balls(frames: Iterable[Frame], fps: float, config: BallConfig = BallCon
 
 def find_balls_in_clip(path: str | Path, start_frame: int = 0, end_frame: int | None = None,
                       max_side_px: int = DEFAULT_MAX_SIDE_PX, config: BallConfig = BallConfig(),
-                      sample_frames: int | None = None) -> BallDetections:
+                      sample_frames: int | None = LONG_CLIP_SAMPLE_FRAMES) -> BallDetections:
     """Ball tracks of a video's frames [start_frame, end_frame), read as the pose reads them.
 
-    With `sample_frames`, a longer range is read in `SAMPLE_WINDOWS` windows spread evenly
-    over it, `sample_frames` frames in all: the slow-motion factor needs a few ball flights,
-    not every frame of an hour's lesson."""
+    A range longer than `sample_frames` is read in `SAMPLE_WINDOWS` windows spread evenly over
+    it, `sample_frames` frames in all (None: every frame): the slow-motion factor needs a few
+    ball flights, not every frame of an hour's lesson."""
     info = probe(path)
     end = min(end_frame or info.n_frames, info.n_frames)
     if sample_frames is None or not info.n_frames or end - start_frame <= sample_frames:

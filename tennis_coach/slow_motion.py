@@ -22,8 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tennis_coach.ball import (BALL_DIAMETER_M, LONG_CLIP_SAMPLE_FRAMES, BallDetections, BallTrack,
-                               find_balls_in_clip)
+from tennis_coach.ball import BALL_DIAMETER_M, BallDetections, BallTrack, find_balls_in_clip
 from tennis_coach.errors import InputError
 from tennis_coach.pose.sequence import SkeletonSequence
 from tennis_coach.video import DEFAULT_MAX_SIDE_PX
@@ -110,8 +109,7 @@ def estimate_slow_motion(path: str | Path, skeleton: SkeletonSequence | None = N
     """The slow-motion factor of a video's frames [start_frame, end_frame) from its ball
     flights (`skeleton`: the clip's raw skeleton in pixels, to leave out the ball while it is
     on the body); a long clip's ball is looked for in a sample of its frames (`ball`)."""
-    detections = find_balls_in_clip(path, start_frame, end_frame, max_side_px,
-                                    sample_frames=LONG_CLIP_SAMPLE_FRAMES)
+    detections = find_balls_in_clip(path, start_frame, end_frame, max_side_px)
     return factor_from_balls(detections, skeleton, config)
 
 

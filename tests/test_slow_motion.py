@@ -184,11 +184,10 @@ def test_a_long_clip_is_measured_on_a_sample_of_its_frames(tmp_path, monkeypatch
     writer.release()
     windows = ball.sample_windows(0, 960, 680)
     assert windows == [(35, 205), (275, 445), (515, 685), (755, 925)]
-    monkeypatch.setattr(slow_motion, "LONG_CLIP_SAMPLE_FRAMES", 680)
     read = []
     find = ball.find_balls
     monkeypatch.setattr(ball, "find_balls", lambda frames, *rest: find(
         (read.append(f.index) or f for f in frames), *rest))
-    estimate = estimate_slow_motion(long)
+    estimate = slow_motion.factor_from_balls(ball.find_balls_in_clip(long, sample_frames=680))
     assert sorted(read) == [k for a, b in windows for k in range(a, b)]
     assert estimate.measured and estimate.factor == pytest.approx(4.0, rel=0.15)
