@@ -5,6 +5,9 @@
     python bench/bench_far_players.py identity   # 3 strokes7 clips: the same skeleton as cached
     python bench/bench_far_players.py speed      # strokes7 clips: pose time with and without the
                                                  # small-player check, paired, medians
+    python bench/bench_far_players.py behind     # keypoints_movenet's match shots (the broadcast
+                                                 # view from behind): analyze per match
+    python bench/bench_far_players.py behind-training  # those shots in training: a quick screen
 
 "Before" is the full-size path alone (`pipeline.run_if_small` switched off: the pose stage as it
 was before issue 23). A skeleton is "on the near player" when its ankles lie on the near half of
@@ -13,6 +16,20 @@ above) and its hips inside the near player's box found by the search (widened by
 height); the contact sheet (`bench/results/far_players_contact.png`) shows it by eye. Frames the
 overlay scan drops (dimmed by a video player, or a paused frame repeated) are left out of the
 share (both counts are given).
+
+`behind`: every forehand, backhand and serve shot of keypoints_movenet (six matches filmed from
+high behind the baseline, the player 80-150 px tall; 30 frames, about 1 s, each) goes through
+`tennis_coach.analyze` with the shipped stroke, hand and contact models, as a keypoint file: the
+strokes found, the most confident one's name and the hitting side read (nadal is left-handed,
+the others right-handed), per match. The shipped stroke model was never trained on these shots;
+the hand model was (its leave-one-match-out figure: `bench_recognition.py hands`).
+
+`behind-training`: a screen of what training on those shots would do, with one fast member (the
+ensemble's extra trees, 300 trees, mirror-averaged) on the true windows: the shots of five
+matches added to strokes7 n = 1..20 and the sixth match named (leave-one-match-out), and the
+same shots added to every training fold of strokes7's block CV on n = 1..20, for 0, 2, 4, 8, 16
+shots per class and match and for all of them; and a model of the shots alone (the other five
+matches' shots, no strokes7), which tells whether the view is learnable on its own.
 """
 
 from __future__ import annotations
@@ -27,7 +44,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _shared import RESULTS, require_shared_data, save_results  # noqa: E402
+from _shared import RESULTS, TUNING_MAX_NUMBER, require_shared_data, save_results  # noqa: E402
 
 from tennis_coach import pipeline  # noqa: E402
 from tennis_coach.datasets import pose_cache_path  # noqa: E402
@@ -193,9 +210,128 @@ def speed(n_clips: int = 6, repeats: int = 3) -> dict:
     return {"clips": rows, "median_ratio": float(np.median(ratios))}
 
 
+def behind() -> dict:
+    from tennis_coach.analysis import analyze
+    from tennis_coach.classify.validation import STROKE_FAMILIES
+    from tennis_coach.datasets import match_shots
+
+    shots = match_shots(require_shared_data() / "keypoints_movenet")
+    rows = []
+    for path, label, match, hand in zip(shots.paths, shots.labels, shots.matches,
+                                        shots.handedness):
+        if label not in ("forehand", "backhand", "serve"):
+            continue
+        result = analyze(path, correction=None)
+        best = max(result.strokes, key=lambda s: s.probability, default=None)
+        rows.append({"shot": f"{match}/{path.name}", "match": match, "true": label,
+                     "strokes": len(result.strokes), "named": best.label if best else "none",
+                     "hand_true": hand, "hand_read": result.handedness})
+    out: dict = {"shots": rows, "matches": {}}
+    for match in [*sorted({r["match"] for r in rows}), "all"]:
+        mine = [r for r in rows if match in ("all", r["match"])]
+        n = len(mine)
+        summary = {
+            "shots": n,
+            "exactly_one_stroke": round(sum(r["strokes"] == 1 for r in mine) / n, 3),
+            "none_found": sum(r["strokes"] == 0 for r in mine),
+            "class_right": round(sum(r["named"] == r["true"] for r in mine) / n, 3),
+            "family_right": round(sum(STROKE_FAMILIES.get(r["named"]) ==
+                                      STROKE_FAMILIES[r["true"]] for r in mine) / n, 3),
+            "hand_right": round(sum(r["hand_read"] == r["hand_true"] for r in mine) / n, 3),
+            "recall": {c: round(float(np.mean([r["named"] == c for r in mine if r["true"] == c])),
+                                3) for c in ("forehand", "backhand", "serve")
+                       if any(r["true"] == c for r in mine)},
+            "named_as": {c: dict(zip(*np.unique([r["named"] for r in mine if r["true"] == c],
+                                                return_counts=True)))
+                         for c in ("forehand", "backhand", "serve")
+                         if any(r["true"] == c for r in mine)}}
+        summary["named_as"] = {c: {k: int(v) for k, v in d.items()}
+                               for c, d in summary["named_as"].items()}
+        out["matches"][match] = summary
+        print(f"{match}: {n} shots; one stroke {summary['exactly_one_stroke']:.1%} "
+              f"({summary['none_found']} none); class {summary['class_right']:.1%}, family "
+              f"{summary['family_right']:.1%}, hand {summary['hand_right']:.1%}; recall "
+              f"{summary['recall']}; named as {summary['named_as']}", flush=True)
+    return out
+
+
+def behind_training() -> dict:
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from tennis_coach.classify.ensemble import MirrorAveragedClassifier
+    from tennis_coach.classify.training import TrainingOptions
+    from tennis_coach.classify.validation import STROKE_FAMILIES
+    from tennis_coach.datasets import block_groups, discover, load_skeletons, match_shots
+    from tennis_coach.features import pair_matrix
+    from tennis_coach.segment import stroke_contacts
+
+    config = TrainingOptions().feature_config
+    found = discover(require_shared_data() / "strokes7")
+    found = found.subset(np.flatnonzero(found.clip_numbers <= TUNING_MAX_NUMBER))
+    dataset, skeletons, _ = load_skeletons(found, CACHE, progress=False)
+    labels = np.array(dataset.labels)
+    groups = block_groups(labels, np.array(dataset.clip_numbers), 5)
+    X = pair_matrix(skeletons, config, contacts=stroke_contacts(skeletons, config))
+    shots = match_shots(require_shared_data() / "keypoints_movenet")
+    keep = np.isin(shots.labels, ["forehand", "backhand", "serve"])
+    sequences = [load_keypoints(p) for p, k in zip(shots.paths, keep) if k]
+    shot_X = pair_matrix(sequences, config, contacts=stroke_contacts(sequences, config))
+    shot_labels, matches = shots.labels[keep], shots.matches[keep]
+    family = np.vectorize(lambda c: STROKE_FAMILIES.get(c, c))
+    rng = np.random.default_rng(0)
+
+    def model():
+        return MirrorAveragedClassifier(ExtraTreesClassifier(300, random_state=0, n_jobs=2))
+
+    def drawn(mask: np.ndarray, cap: int | None) -> np.ndarray:
+        """At most `cap` shots per class and match among `mask` (None: all of them)."""
+        if cap is None:
+            return np.flatnonzero(mask)
+        return np.array([k for m in np.unique(matches[mask]) for c in np.unique(shot_labels)
+                         for k in rng.permutation(np.flatnonzero(mask & (matches == m) &
+                                                                 (shot_labels == c)))[:cap]],
+                        dtype=int)
+
+    def screen(cap: int | None) -> dict:
+        named = np.empty(len(shot_labels), object)
+        for match in np.unique(matches):
+            extra = drawn(matches != match, cap) if cap != 0 else np.zeros(0, int)
+            fitted = model().fit(np.concatenate([X, shot_X[extra]]),
+                                 np.concatenate([labels, shot_labels[extra]]))
+            named[matches == match] = fitted.predict(shot_X[matches == match])
+        cv = np.empty(len(labels), object)
+        extra = drawn(np.ones(len(shot_labels), bool), cap) if cap != 0 else np.zeros(0, int)
+        for block in np.unique(groups):
+            train = groups != block
+            fitted = model().fit(np.concatenate([X[train], shot_X[extra]]),
+                                 np.concatenate([labels[train], shot_labels[extra]]))
+            cv[~train] = fitted.predict(X[~train])
+        row = {"shots_in_training": len(extra), **named_right("shots", named),
+               "strokes7_block_cv": round(float(np.mean(cv == labels)), 3),
+               "strokes7_families": round(float(np.mean(family(cv) == family(labels))), 3)}
+        print(f"shots per class and match {'all' if cap is None else cap}: {row}", flush=True)
+        return row
+
+    def named_right(name: str, named: np.ndarray) -> dict:
+        return {f"{name}_leave_one_match_out": round(float(np.mean(named == shot_labels)), 3),
+                f"{name}_families": round(float(np.mean(family(named) == family(shot_labels))),
+                                          3)}
+
+    rows = {str(cap): screen(cap) for cap in (0, 2, 4, 8, 16, None)}
+    alone = np.empty(len(shot_labels), object)
+    for match in np.unique(matches):
+        fitted = model().fit(shot_X[matches != match], shot_labels[matches != match])
+        alone[matches == match] = fitted.predict(shot_X[matches == match])
+    rows["shots alone"] = named_right("shots", alone)
+    print(f"a model of the shots alone: {rows['shots alone']}")
+    return rows
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["broadcast", "identity", "speed"])
+    parser.add_argument("what", choices=["broadcast", "identity", "speed", "behind",
+                                         "behind-training"])
     what = parser.parse_args().what
-    results = {"broadcast": broadcast, "identity": identity, "speed": speed}[what]()
-    print("saved", save_results(f"far_players_{what}", results))
+    results = {"broadcast": broadcast, "identity": identity, "speed": speed,
+               "behind": behind, "behind-training": behind_training}[what]()
+    print("saved", save_results(f"far_players_{what.replace('-', '_')}", results))

@@ -359,14 +359,23 @@ def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: 
 def cmd_segment() -> dict:
     skeletons, labels, groups, paths = strokes7("all")
     counts = np.array([len(strokes_in(to_right_handed(clean(s)[0])[0])) for s in skeletons])
+    tuning = np.array([int(re.search(r"(\d+)$", Path(p).stem)[1]) <= TUNING_MAX_NUMBER
+                       for p in paths])
     out = {"strokes7_exactly_one": round(float((counts == 1).mean()), 3),
            "strokes7_none": int((counts == 0).sum()), "strokes7_several": int((counts > 1).sum()),
            "strokes7_exactly_one_by_class": {c: round(float((counts[labels == c] == 1).mean()), 3)
                                              for c in np.unique(labels)},
+           "strokes7_exactly_one_by_part": {
+               part: round(float((counts[keep] == 1).mean()), 3)
+               for part, keep in (("tuning", tuning), ("hold-out", ~tuning))},
+           "strokes7_not_one": {Path(p).stem: int(c) for p, c in zip(paths, counts) if c != 1},
            "serves": {}}
     print(f"  strokes7: exactly one stroke in {out['strokes7_exactly_one']:.1%} "
           f"({out['strokes7_none']} none, {out['strokes7_several']} several); by class "
           + ", ".join(f"{c} {v:.2f}" for c, v in out["strokes7_exactly_one_by_class"].items()))
+    print("  by part: " + ", ".join(f"{part} {v:.1%}" for part, v
+                                     in out["strokes7_exactly_one_by_part"].items())
+          + f"; not one: {out['strokes7_not_one']}")
     for clip in sorted((require_shared_data() / "serves").glob("*.mp4")):
         skeleton = cached_skeleton(clip, CACHE)
         found = strokes_in(to_right_handed(clean(skeleton)[0])[0])

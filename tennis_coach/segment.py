@@ -59,7 +59,7 @@ class SegmentConfig:
     min_prominence: float = 0.3  # fraction of the peak's own height
     min_relative_height: float = 0.7  # of the highest stroke within relative_window_s
     relative_window_s: float = 2.5
-    min_separation_s: float = 1.2
+    min_separation_s: float = 1.25  # chosen on strokes7 n = 1..20 (docs/classify.md)
     rest_fraction: float = 0.2
     ready_s: float = 0.3
     max_half_span_s: float = 1.5  # a stroke reaches at most this far either side of contact

@@ -254,3 +254,11 @@ def test_of_two_close_overheads_only_the_hit_is_kept(found, kept):
     assert [s.contact / FPS for s in strokes] == kept
     assert [r.contact_s for r in results] == kept and [r.index for r in results] == \
         list(range(len(kept)))
+
+
+@pytest.mark.parametrize("apart_s, expected", [(1.22, 1), (1.35, 2)])
+def test_two_swings_closer_than_the_separation_are_one_stroke(apart_s, expected):
+    """A one-stroke clip that opens on the end of an earlier swing 1.20-1.23 s before the
+    stroke (strokes7 backhand1, smash19) holds one stroke; swings farther apart are two."""
+    strokes = find_strokes(rally(contacts_s=(1.0, 1.0 + apart_s), duration_s=4.0), "right")
+    assert len(strokes) == expected
