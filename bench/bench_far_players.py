@@ -17,12 +17,15 @@ height); the contact sheet (`bench/results/far_players_contact.png`) shows it by
 overlay scan drops (dimmed by a video player, or a paused frame repeated) are left out of the
 share (both counts are given).
 
-`behind`: every forehand, backhand and serve shot of keypoints_movenet (six matches filmed from
-high behind the baseline, the player 80-150 px tall; 30 frames, about 1 s, each) goes through
-`tennis_coach.analyze` with the shipped stroke, hand and contact models, as a keypoint file: the
-strokes found, the most confident one's name and the hitting side read (nadal is left-handed,
-the others right-handed), per match. The shipped stroke model was never trained on these shots;
-the hand model was (its leave-one-match-out figure: `bench_recognition.py hands`).
+`behind` (`--shots-per-match N`: with models trained on strokes7 and N shots per class of the
+other five matches, as the shipped recipe does, one model per match left out): every forehand,
+backhand and serve shot of keypoints_movenet (six matches of broadcast video, filmed from high
+behind the baseline; 30 frames, about 1 s, each, in coordinates normalised to MoveNet's crop of
+the player) goes through `tennis_coach.analyze` as a keypoint file, with the shipped stroke
+model (or those models), hand and contact models: the strokes found, the most confident one's
+name and the hitting side read (nadal is left-handed, the others right-handed), per match. The
+shipped hand model was trained on these shots (its leave-one-match-out figure:
+`bench_recognition.py hands`).
 
 `behind-training`: a screen of what training on those shots would do, with one fast member (the
 ensemble's extra trees, 300 trees, mirror-averaged) on the true windows: the shots of five
@@ -210,18 +213,19 @@ def speed(n_clips: int = 6, repeats: int = 3) -> dict:
     return {"clips": rows, "median_ratio": float(np.median(ratios))}
 
 
-def behind() -> dict:
+def behind(shots_per_match: int = 0) -> dict:
     from tennis_coach.analysis import analyze
     from tennis_coach.classify.validation import STROKE_FAMILIES
     from tennis_coach.datasets import match_shots
 
     shots = match_shots(require_shared_data() / "keypoints_movenet")
+    models = _models_without_each_match(shots_per_match) if shots_per_match else {}
     rows = []
     for path, label, match, hand in zip(shots.paths, shots.labels, shots.matches,
                                         shots.handedness):
         if label not in ("forehand", "backhand", "serve"):
             continue
-        result = analyze(path, correction=None)
+        result = analyze(path, models.get(match), correction=None)
         best = max(result.strokes, key=lambda s: s.probability, default=None)
         rows.append({"shot": f"{match}/{path.name}", "match": match, "true": label,
                      "strokes": len(result.strokes), "named": best.label if best else "none",
@@ -253,6 +257,34 @@ def behind() -> dict:
               f"{summary['family_right']:.1%}, hand {summary['hand_right']:.1%}; recall "
               f"{summary['recall']}; named as {summary['named_as']}", flush=True)
     return out
+
+
+def _models_without_each_match(shots_per_match: int) -> dict:
+    """Per match, a stroke model trained as `train strokes7 --extra-shots keypoints_movenet
+    --shots-per-match N` does, but without that match's shots."""
+    from tennis_coach.classify.model_files import StrokeModel
+    from tennis_coach.classify.training import ShotRows, TrainingOptions
+    from tennis_coach.datasets import block_groups, discover, load_skeletons
+    from tennis_coach.features import pair_matrix
+    from tennis_coach.segment import stroke_contacts
+
+    options = TrainingOptions()
+    config = options.feature_config
+    dataset, skeletons, _ = load_skeletons(discover(require_shared_data() / "strokes7"), CACHE,
+                                           progress=False)
+    labels = np.array(dataset.labels)
+    groups = block_groups(labels, np.array(dataset.clip_numbers), options.n_blocks)
+    X = pair_matrix(skeletons, config, contacts=stroke_contacts(skeletons, config))
+    every = ShotRows.read(str(require_shared_data() / "keypoints_movenet"), shots_per_match,
+                          sorted(set(labels)), config, options.random_state)
+    models = {}
+    for match in sorted(set(every.shots.matches)):
+        keep = np.flatnonzero(every.shots.matches != match)
+        rows = ShotRows(every.folder, every.shots.subset(keep), every.X[keep])
+        estimator = rows.fitted(options.estimator(), X, labels, groups)
+        models[match] = StrokeModel(estimator, config, {"name": f"without {match}"})
+        print(f"  model without {match}'s shots: fitted", flush=True)
+    return models
 
 
 def behind_training() -> dict:
@@ -331,7 +363,16 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["broadcast", "identity", "speed", "behind",
                                          "behind-training"])
-    what = parser.parse_args().what
-    results = {"broadcast": broadcast, "identity": identity, "speed": speed,
-               "behind": behind, "behind-training": behind_training}[what]()
-    print("saved", save_results(f"far_players_{what.replace('-', '_')}", results))
+    parser.add_argument("--shots-per-match", type=int, default=0, metavar="N",
+                        help="behind: models trained as `train --extra-shots "
+                             "keypoints_movenet --shots-per-match N`, each without the match "
+                             "it names")
+    args = parser.parse_args()
+    what = args.what
+    if args.shots_per_match and what != "behind":
+        parser.error("--shots-per-match goes with behind")
+    runs = {"broadcast": broadcast, "identity": identity, "speed": speed,
+            "behind": lambda: behind(args.shots_per_match), "behind-training": behind_training}
+    name = what.replace("-", "_") + (f"_shots_{args.shots_per_match}" if args.shots_per_match
+                                     else "")
+    print("saved", save_results(f"far_players_{name}", runs[what]()))

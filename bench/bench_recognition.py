@@ -6,7 +6,8 @@ its development hold-out.
     python bench/bench_recognition.py holdout   # n = 21..35 through analyze, a model trained on
                                                 # n = 1..20 (`--model M`: that model instead)
     python bench/bench_recognition.py cv --world  # the same with the 3D channels in the features
-    python bench/bench_recognition.py cv --movenet-per-class 16  # also trained on MoveNet shots
+    python bench/bench_recognition.py cv --shots-per-match 4  # also trained on keypoints_movenet
+                                                # shots, as `train --extra-shots` does
     python bench/bench_recognition.py segment   # stroke counts: strokes7 and serves
     python bench/bench_recognition.py grid      # PSOSVC vs GridSearchCV, same budget and folds
     python bench/bench_recognition.py labels    # contact and hitting hand vs by-eye labels
@@ -110,11 +111,11 @@ def bootstrap_interval(*columns: np.ndarray, statistic=np.mean, resamples: int =
     return [round(float(q), 3) for q in np.percentile(values, [2.5, 97.5])]
 
 
-def cmd_cv(movenet_per_class: int = 0) -> dict:
+def cmd_cv(shots_per_match: int = 0) -> dict:
     """Each block: a stroke model trained as `tennis-coach train` does on the other blocks (and,
-    with `movenet_per_class`, on that many keypoints_movenet shots of each class strokes7 shares,
-    drawn per block, spread over the training blocks), and a hand model trained without the
-    block's clips; the block's clips through analyze's path with both."""
+    with `shots_per_match`, as `train --extra-shots keypoints_movenet --shots-per-match N` does:
+    those shots added to the training blocks), and a hand model trained without the block's
+    clips; the block's clips through analyze's path with both."""
     skeletons, labels, groups, paths = strokes7()
     X = pair_matrix(skeletons, OPTIONS.feature_config,
                     contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
@@ -122,19 +123,12 @@ def cmd_cv(movenet_per_class: int = 0) -> dict:
     user, window, confidence, counts = [None] * n, [None] * n, [0.0] * n, [0] * n
     unsure = [True] * n
     hand_labels, hand_X = _hand_training_set()
-    extra_X, extra_labels = _movenet_shots() if movenet_per_class else (X[:0], labels[:0])
-    rng = np.random.default_rng(0)
+    shots = _shot_rows(shots_per_match, labels)
     for block in np.unique(groups):
         train = groups != block
         hands = _hand_model_without(hand_labels, hand_X, f"strokes7 clips {4 * block + 1}-"
                                                          f"{4 * block + 4}")
-        extra = np.concatenate([rng.choice(np.flatnonzero(extra_labels == c), movenet_per_class,
-                                           replace=False) for c in np.unique(extra_labels)]
-                               ).astype(int) if movenet_per_class else np.zeros(0, int)
-        extra_groups = rng.choice(np.unique(groups[train]), len(extra))
-        estimator = OPTIONS.estimator().fit(np.concatenate([X[train], extra_X[extra]]),
-                                            np.concatenate([labels[train], extra_labels[extra]]),
-                                            groups=np.concatenate([groups[train], extra_groups]))
+        estimator = _fitted(X[train], labels[train], groups[train], shots)
         model = StrokeModel(estimator, OPTIONS.feature_config, {"name": f"block {block}"})
         for i in np.flatnonzero(~train):
             user[i], confidence[i], counts[i], unsure[i] = analyze_path(skeletons[i], model,
@@ -193,7 +187,24 @@ DISPUTED_BY_EYE = {**{f"b_volley{n}.mp4": "f_volley" for n in (21, 23, 24, 25, 2
                    **{f"smash{n}.mp4": "serve" for n in (21, 23, 31, 32, 33, 34, 35)}}
 
 
-def cmd_holdout(model_path: Path | None = None) -> dict:
+def _shot_rows(shots_per_match: int, labels: np.ndarray):
+    """The keypoints_movenet shots `train --extra-shots --shots-per-match` adds, or None."""
+    from tennis_coach.classify.training import ShotRows
+
+    if not shots_per_match:
+        return None
+    return ShotRows.read(str(require_shared_data() / "keypoints_movenet"), shots_per_match,
+                         sorted(set(labels)), OPTIONS.feature_config, OPTIONS.random_state)
+
+
+def _fitted(X: np.ndarray, labels: np.ndarray, groups: np.ndarray, shots):
+    """The stroke ensemble fitted as `train` fits its final model, with `shots` added."""
+    if shots is None:
+        return OPTIONS.estimator().fit(X, labels, groups=groups)
+    return shots.fitted(OPTIONS.estimator(), X, labels, groups)
+
+
+def cmd_holdout(model_path: Path | None = None, shots_per_match: int = 0) -> dict:
     """The development hold-out (strokes7 n = 21..35) through `tennis_coach.analyze` (the cached
     skeleton of each clip, the shipped hand and contact models) with a stroke model trained as
     `tennis-coach train` does on n = 1..20 only (or `model_path`); the most confident stroke
@@ -206,10 +217,14 @@ def cmd_holdout(model_path: Path | None = None) -> dict:
         skeletons, labels, groups, _ = strokes7("tuning")
         X = pair_matrix(skeletons, OPTIONS.feature_config,
                         contacts=stroke_contacts(skeletons, OPTIONS.feature_config))
-        estimator = OPTIONS.estimator().fit(X, labels, groups=groups)
+        estimator = _fitted(X, labels, groups, _shot_rows(shots_per_match, labels))
+        model_path = (HOLDOUT_MODEL if not shots_per_match else
+                      HOLDOUT_MODEL.with_name(f"holdout_stroke_model_shots_{shots_per_match}.skops"))
         StrokeModel(estimator, OPTIONS.feature_config,
-                    {"name": "strokes7 n = 1..20"}).save(HOLDOUT_MODEL)
-        model_path = HOLDOUT_MODEL
+                    {"name": "strokes7 n = 1..20" + (f" + {shots_per_match} keypoints_movenet "
+                                                    "shots per class and match"
+                                                    if shots_per_match else "")}
+                    ).save(model_path)
     model = load_model(model_path)
     _, labels, _, paths = strokes7("hold-out")
     rows = []
@@ -329,19 +344,6 @@ def cmd_unseen() -> dict:
         print(f"  {name}: {out[name]['classes']} of {len(rows)} classes, "
               f"{out[name]['families']} families")
     return out
-
-
-def _movenet_shots() -> tuple[np.ndarray, np.ndarray]:
-    """Mirror-pair features and labels of keypoints_movenet's forehand, backhand and serve
-    shots (contact at the wrist's peak speed, as in training)."""
-    from tennis_coach.datasets import match_shots
-    from tennis_coach.pose.sequence import load_keypoints
-
-    shots = match_shots(require_shared_data() / "keypoints_movenet")
-    keep = np.isin(shots.labels, ["forehand", "backhand", "serve"])
-    paths = [path for path, kept in zip(shots.paths, keep) if kept]
-    return pair_matrix([load_keypoints(p) for p in paths], OPTIONS.feature_config), \
-        shots.labels[keep]
 
 
 def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: int = 10
@@ -636,22 +638,26 @@ def main() -> None:
     parser.add_argument("--world", action="store_true",
                         help="cv: the stroke model also reads the 3D channels "
                              "(FeatureConfig.world)")
-    parser.add_argument("--movenet-per-class", type=int, default=0, metavar="N",
-                        help="cv: also train on N keypoints_movenet shots per shared class")
+    parser.add_argument("--shots-per-match", type=int, default=0, metavar="N",
+                        help="cv, holdout: also train on N keypoints_movenet shots of each "
+                             "shared class from every match (as `train --extra-shots`)")
     parser.add_argument("--model", type=Path, default=None,
                         help="holdout: this stroke model instead of one trained on n = 1..20")
     args = parser.parse_args()
-    if (args.world or args.movenet_per_class) and args.what != "cv":
-        parser.error("--world and --movenet-per-class go with cv")
+    if args.world and args.what != "cv":
+        parser.error("--world goes with cv")
+    if args.shots_per_match and args.what not in ("cv", "holdout"):
+        parser.error("--shots-per-match goes with cv or holdout")
     name = args.what.replace("-", "_")
     if args.world:
         global OPTIONS
         OPTIONS = TrainingOptions(feature_config=FeatureConfig(world=True))
         name += "_world"
-    if args.movenet_per_class:
-        name += f"_movenet_{args.movenet_per_class}"
-    commands = {"cv": lambda: cmd_cv(args.movenet_per_class),
-                "holdout": lambda: cmd_holdout(args.model), "segment": cmd_segment,
+    if args.shots_per_match:
+        name += f"_shots_{args.shots_per_match}"
+    commands = {"cv": lambda: cmd_cv(args.shots_per_match),
+                "holdout": lambda: cmd_holdout(args.model, args.shots_per_match),
+                "segment": cmd_segment,
                 "grid": cmd_grid, "labels": cmd_labels, "hands": cmd_hands,
                 "label-files": cmd_label_files, "slow-motion": cmd_slow_motion,
                 "unseen": cmd_unseen}

@@ -146,6 +146,13 @@ def _build_parser() -> argparse.ArgumentParser:
     train.add_argument("--cnn-epochs", type=int, default=150,
                        help="training epochs of the 1D-CNN member (default 150)")
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    train.add_argument("--extra-shots", type=Path, metavar="DIR",
+                       help="also train on match shots in DIR/<match>/shots/<class>_NNN.csv "
+                            "(keypoints_movenet: the broadcast view from behind); never in a "
+                            "test fold")
+    train.add_argument("--shots-per-match", type=int, default=4, metavar="N",
+                       help="with --extra-shots: N shots of each class from every match "
+                            "(default 4)")
 
     analyze = sub.add_parser("analyze", help="find every stroke in a clip and name it")
     analyze.add_argument("clip", type=Path, help="video file, or a keypoint file (JSON/CSV)")

@@ -84,6 +84,22 @@ class MatchShots:
     matches: np.ndarray
     handedness: tuple[str, ...]  # per shot, from the match
 
+    def subset(self, indices: Sequence[int]) -> "MatchShots":
+        keep = np.asarray(indices, dtype=int)
+        return MatchShots(tuple(self.paths[k] for k in keep), self.labels[keep],
+                          self.matches[keep], tuple(self.handedness[k] for k in keep))
+
+    def drawn(self, per_class_and_match: int, classes: Sequence[str], seed: int = 0
+              ) -> "MatchShots":
+        """At most `per_class_and_match` shots of each of `classes` from every match, drawn at
+        random (`seed`), in file order."""
+        rng = np.random.default_rng(seed)
+        picked = [k for match in np.unique(self.matches) for label in sorted(classes)
+                  for k in rng.permutation(np.flatnonzero((self.matches == match) &
+                                                          (self.labels == label)))
+                  [:per_class_and_match]]
+        return self.subset(sorted(picked))
+
 
 def match_shots(root: str | Path, left_handed: Sequence[str] = ("nadal",)) -> MatchShots:
     """All shot CSVs under `root`; shots of the matches in `left_handed` are flagged left.

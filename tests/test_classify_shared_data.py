@@ -73,6 +73,33 @@ def test_shipped_model_reads_an_alphapose_serve_as_one_overhead(tmp_path):
     assert probabilities["serve"] + probabilities["smash"] > 0.9
 
 
+def test_train_adds_match_shots_to_every_training_set_but_no_test_fold(tmp_path):
+    """`train --extra-shots`: the shots of other matches join each fold's training data and the
+    final fit; the cross-validation still scores the data set's own clips only."""
+    data = tmp_path / "clips"
+    for shot in sorted((DATA / "keypoints_movenet" / "roland" / "shots").glob("*.csv")):
+        label, number = shot.stem.rsplit("_", 1)
+        (data / label).mkdir(parents=True, exist_ok=True)
+        (data / label / f"{label}{int(number)}.csv").symlink_to(shot)
+    extra = tmp_path / "matches"
+    for match in ("alcaraz", "federer"):
+        (extra / match).mkdir(parents=True)
+        (extra / match / "shots").symlink_to(DATA / "keypoints_movenet" / match / "shots")
+    model = tmp_path / "model.skops"
+    assert main(["train", str(data), "-o", str(model), "--particles", "3", "--iterations", "2",
+                 "--cnn-epochs", "3", "--blocks", "3", "--quiet", "--extra-shots", str(extra),
+                 "--shots-per-match", "2"]) == 0
+    card = json.loads((tmp_path / "model.card.json").read_text())
+    shots = card["data"]["extra_shots"]
+    # 2 of each class from each match, where the match has them (federer has no serve)
+    assert shots["matches"] == ["alcaraz", "federer"]
+    assert shots["counts"] == {"backhand": 4, "forehand": 4, "neutral": 4, "serve": 2}
+    assert card["data"]["n_clips"] == 64
+    assert sum(map(sum, card["cv"]["confusion"]["matrix"])) == 64  # the clips, not the shots
+    assert "--extra-shots" in card["command"] and card["options"]["shots_per_match"] == 2
+    assert "added to every training set" in (tmp_path / "model.card.md").read_text()
+
+
 def test_train_on_a_keypoint_folder_writes_model_and_card(tmp_path):
     """`tennis-coach train` on class subfolders of keypoint files, then `analyze` with it."""
     data = tmp_path / "shots"

@@ -161,6 +161,7 @@ def test_simulate_refuses_a_huge_duration(tmp_path, capsys):
     (["--blocks", "2"], ["--blocks", "at least 3"]),
     (["--particles", "0"], ["--particles", "at least 1"]),
     (["--cnn-epochs", "0"], ["--cnn-epochs", "at least 1"]),
+    (["--shots-per-match", "0"], ["--shots-per-match", "at least 1"]),
 ])
 def test_train_options(tmp_path, capsys, args, words):
     for label in ("a", "b"):

@@ -50,6 +50,22 @@ def test_fit_predict_and_calibration_from_groups():
     assert uncalibrated.temperature_ == 1.0
 
 
+def test_rows_left_out_of_the_calibration_do_not_move_the_temperature():
+    """Added rows (match shots in `train --extra-shots`) train the members but the temperature
+    is fitted on the clips alone: rows of pure noise, left out, leave it where the clips put it,
+    and taken in, they flatten it."""
+    X, y, groups = pairs()
+    rng = np.random.default_rng(1)
+    noise = rng.normal(0, 6, size=(24, 2, 6))
+    noise_y, noise_groups = rng.choice(np.unique(y), 24), np.arange(24) % 4
+    both = np.concatenate([X, noise]), np.concatenate([y, noise_y])
+    both_groups = np.concatenate([groups, noise_groups])
+    clips = np.arange(len(both_groups)) < len(y)
+    left_out = small().fit(*both, groups=both_groups, calibrate_on=clips)
+    taken_in = small().fit(*both, groups=both_groups)
+    assert left_out.temperature_ < taken_in.temperature_
+
+
 def test_same_seed_same_model_and_sklearn_api():
     X, y, groups = pairs()
     a = small().fit(X, y, groups=groups).predict_proba(X)

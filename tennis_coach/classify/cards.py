@@ -53,6 +53,11 @@ def card_markdown(card: dict[str, Any], confusion: pd.DataFrame, png_name: str) 
     libraries = ", ".join(f"{k} {v}" for k, v in card["environment"]["libraries"].items())
     skipped = "".join(f"\n- left out, {problem}: `{path}`"
                       for path, problem in card["data"].get("skipped", {}).items())
+    shots = card["data"].get("extra_shots")
+    if shots:
+        skipped += (f"\n- added to every training set (never to a test fold): {shots['n_shots']} "
+                    f"match shots of `{shots['folder']}` ({shots['counts']}; matches "
+                    f"{', '.join(shots['matches'])})")
     return f"""# Stroke classifier model card
 
 {card['model']}

@@ -90,14 +90,19 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
         self.calibrate = calibrate
         self.random_state = random_state
 
-    def fit(self, X: Any, y: Any, groups: Any = None) -> "StrokeEnsemble":
+    def fit(self, X: Any, y: Any, groups: Any = None, calibrate_on: Any = None
+            ) -> "StrokeEnsemble":
+        """`calibrate_on`: (n,) bool, the rows whose out-of-group predictions fit the
+        temperature (default: all; `training.ShotRows` leaves its added shots out)."""
         X, y = np.asarray(X, dtype=float), np.asarray(y)
         self.members_ = self._fit_members(X, y, groups)
         self.classes_ = self.members_[0].classes_
         self.temperature_ = 1.0
         if self.calibrate and groups is not None and len(np.unique(groups)) >= \
                 MIN_CALIBRATION_GROUPS:
-            self.temperature_ = self._fit_temperature(X, y, np.asarray(groups))
+            rows = (np.ones(len(y), bool) if calibrate_on is None
+                    else np.asarray(calibrate_on, dtype=bool))
+            self.temperature_ = self._fit_temperature(X, y, np.asarray(groups), rows)
         return self
 
     def predict_proba(self, X: Any) -> np.ndarray:
@@ -125,18 +130,21 @@ class StrokeEnsemble(ClassifierMixin, BaseEstimator):
     def _vote(members: list, X: Any) -> np.ndarray:
         return np.mean([member.predict_proba(X) for member in members], axis=0)
 
-    def _fit_temperature(self, X: np.ndarray, y: np.ndarray, groups: np.ndarray) -> float:
-        """T minimising the log loss of out-of-group predictions within the training data."""
+    def _fit_temperature(self, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
+                         rows: np.ndarray) -> float:
+        """T minimising the log loss of out-of-group predictions of `rows` within the training
+        data."""
         proba = np.zeros((len(y), len(self.classes_)))
-        for group in np.unique(groups):
+        for group in np.unique(groups[rows]):
             held = groups == group
             members = self._fit_members(X[~held], y[~held], groups[~held])
             columns = np.searchsorted(self.classes_, members[0].classes_)
-            proba[np.ix_(held, columns)] = self._vote(members, X[held])
-        truth = np.searchsorted(self.classes_, y)
+            proba[np.ix_(held & rows, columns)] = self._vote(members, X[held & rows])
+        truth = np.searchsorted(self.classes_, y[rows])
+        proba = proba[rows]
 
         def log_loss(temperature: float) -> float:
-            return float(-np.log(tempered(proba, temperature)[np.arange(len(y)), truth]
+            return float(-np.log(tempered(proba, temperature)[np.arange(len(truth)), truth]
                                  + 1e-12).mean())
 
         return float(minimize_scalar(log_loss, bounds=TEMPERATURE_BOUNDS, method="bounded").x)

@@ -15,6 +15,9 @@ from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pandas as pd
+
 from tennis_coach import datasets, segment
 from tennis_coach.classify import cards, ensemble, model_files, validation
 from tennis_coach.classify.psosvc import PSOSVC
@@ -22,6 +25,7 @@ from tennis_coach.classify.sequence_model import NEEDS_TORCH
 from tennis_coach.deprecation import moved_names
 from tennis_coach.errors import InputError, warn
 from tennis_coach.features import FeatureConfig, channel_names, pair_matrix
+from tennis_coach.pose.sequence import load_keypoints
 
 # Names this module held before tennis-coach 0.2, now in the module of their job: they still
 # work for one release, with a DeprecationWarning naming the new place.
@@ -53,6 +57,8 @@ class TrainingOptions:
     cnn_epochs: int = 150
     random_state: int = 0
     feature_config: FeatureConfig = field(default_factory=FeatureConfig)
+    extra_shots: str | None = None  # a keypoints_movenet-style folder added to every training set
+    shots_per_match: int = 4  # of each class the data set shares, drawn from every match
 
     def __post_init__(self) -> None:
         # 3 blocks at least: the PSO search inside a training fold cross-validates on the others
@@ -60,7 +66,8 @@ class TrainingOptions:
                                      ("--particles", self.n_particles, 1),
                                      ("--iterations", self.n_iterations, 1),
                                      ("--cnn-epochs", self.cnn_epochs, 1),
-                                     ("--seed", self.random_state, 0)):
+                                     ("--seed", self.random_state, 0),
+                                     ("--shots-per-match", self.shots_per_match, 1)):
             if value < least:
                 raise InputError(option, f"must be at least {least}, got {value}")
 
@@ -95,17 +102,77 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
     X = pair_matrix(skeletons, options.feature_config, progress,
                     segment.stroke_contacts(skeletons, options.feature_config))
     groups = datasets.block_groups(dataset.labels, dataset.clip_numbers, options.n_blocks)
-    cv = validation.grouped_cv(options.estimator(), X, dataset.labels, groups, progress)
+    shots = (ShotRows.read(options.extra_shots, options.shots_per_match, dataset.classes,
+                           options.feature_config, options.random_state)
+             if options.extra_shots else None)
+    cv = validation.grouped_cv(options.estimator(), X, dataset.labels, groups, progress,
+                               fit=shots.fit_with if shots else None)
     started = time.perf_counter()
-    estimator = options.estimator().fit(X, dataset.labels, groups=groups)
+    estimator = (shots.fitted(options.estimator(), X, dataset.labels, groups) if shots
+                 else options.estimator().fit(X, dataset.labels, groups=groups))
     card = model_card(dataset, options, cv, estimator, command,
                       fit_seconds=time.perf_counter() - started)
     card["data"]["skipped"] = skipped
+    if shots:
+        card["data"]["extra_shots"] = shots.summary()
     card["name"] = Path(model_path).name
     model = model_files.StrokeModel(estimator, options.feature_config, card)
     model.save(Path(model_path))
     cards.write_model_card(Path(model_path), card, cv.confusion())
     return card
+
+
+@dataclass(frozen=True)
+class ShotRows:
+    """Features of match shots (`datasets.match_shots`) added to every training set: to each
+    cross-validation fold's training blocks (never to its test block, so the figure is that of
+    the data set's clips) and to the final fit. In the PSO's and the calibration's inner folds,
+    the shots of one match stay in one block; the temperature is fitted on the clips alone."""
+
+    folder: str
+    shots: datasets.MatchShots
+    X: np.ndarray
+
+    @classmethod
+    def read(cls, folder: str, per_class_and_match: int, classes: list[str],
+             config: FeatureConfig, seed: int) -> "ShotRows":
+        shots = datasets.match_shots(folder)
+        shots = shots.drawn(per_class_and_match, [c for c in classes if c in set(shots.labels)],
+                            seed)
+        if not shots.paths:
+            raise InputError(folder, f"no shot of the classes {', '.join(classes)}")
+        skeletons = [load_keypoints(path) for path in shots.paths]
+        X = pair_matrix(skeletons, config, contacts=segment.stroke_contacts(skeletons, config))
+        return cls(str(folder), shots, X)
+
+    def added(self, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.concatenate([X, self.X]), np.concatenate([y, self.shots.labels])
+
+    def added_groups(self, groups: np.ndarray) -> np.ndarray:
+        """`groups` and, after them, each shot's: match k of the sorted matches goes to the k-th
+        of `groups`' blocks, cycling."""
+        blocks = np.unique(groups)
+        names = sorted(set(self.shots.matches))
+        return np.concatenate([groups, [blocks[names.index(m) % len(blocks)]
+                                        for m in self.shots.matches]])
+
+    def fitted(self, model: ensemble.StrokeEnsemble, X: np.ndarray, y: np.ndarray,
+               groups: np.ndarray) -> ensemble.StrokeEnsemble:
+        """`model` fitted on the clips and the shots; its temperature is fitted on the clips'
+        out-of-group predictions alone, so their probabilities keep their meaning."""
+        clips = np.arange(len(y) + len(self.shots.paths)) < len(y)
+        return model.fit(*self.added(X, y), groups=self.added_groups(groups),
+                         calibrate_on=clips)
+
+    def fit_with(self, model: ensemble.StrokeEnsemble, X: np.ndarray, y: np.ndarray,
+                 groups: np.ndarray) -> None:
+        """A cross-validation fold's fit (`validation.grouped_cv`'s `fit`), the shots added."""
+        self.fitted(model, X, y, groups)
+
+    def summary(self) -> dict[str, Any]:
+        return {"folder": self.folder, "n_shots": len(self.shots.paths),
+                "counts": pd.Series(self.shots.labels).value_counts().sort_index().to_dict(),
+                "matches": sorted(set(self.shots.matches.tolist()))}
 
 
 def _check_class_sizes(dataset: datasets.StrokeDataset, n_blocks: int) -> None:

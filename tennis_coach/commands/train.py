@@ -12,10 +12,14 @@ def run(args: argparse.Namespace) -> None:
 
     options = TrainingOptions(n_blocks=args.blocks, n_particles=args.particles,
                               n_iterations=args.iterations, cnn_epochs=args.cnn_epochs,
-                              random_state=args.seed)
+                              random_state=args.seed,
+                              extra_shots=str(args.extra_shots) if args.extra_shots else None,
+                              shots_per_match=args.shots_per_match)
     command = (f"tennis-coach train {args.data} -o {args.output} --blocks {args.blocks} "
                f"--particles {args.particles} --iterations {args.iterations} "
-               f"--cnn-epochs {args.cnn_epochs} --seed {args.seed}")
+               f"--cnn-epochs {args.cnn_epochs} --seed {args.seed}"
+               + (f" --extra-shots {args.extra_shots} --shots-per-match {args.shots_per_match}"
+                  if args.extra_shots else ""))
     card = train(args.data, args.output, args.cache_dir, options, command,
                  progress=not args.quiet)
     cv = card["cv"]
