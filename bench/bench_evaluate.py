@@ -126,7 +126,7 @@ def _inject_faults(skeleton, label: str, library):
     hitting = to_right_handed(clean(skeleton)[0])[1]
     for side in ("right", "left"):
         for joint in ("hip", "knee"):
-            _, _, channel, flex_sign = FAULT_JOINTS[joint]
+            _, _, channel, flex_sign, _ = FAULT_JOINTS[joint]
             if side != hitting:
                 channel = channel.replace("right_", "left_")
             offset = (clean_run.deviation.offset_deg[CHANNELS.index(channel)]
