@@ -106,7 +106,7 @@ def train(data: str | Path, model_path: str | Path, cache_dir: str | Path = ".ca
                            options.feature_config, options.random_state)
              if options.extra_shots else None)
     cv = validation.grouped_cv(options.estimator(), X, dataset.labels, groups, progress,
-                               fit=shots.fit_with if shots else None)
+                               fit=shots.fitted if shots else None)
     started = time.perf_counter()
     estimator = (shots.fitted(options.estimator(), X, dataset.labels, groups) if shots
                  else options.estimator().fit(X, dataset.labels, groups=groups))
@@ -158,16 +158,12 @@ class ShotRows:
 
     def fitted(self, model: ensemble.StrokeEnsemble, X: np.ndarray, y: np.ndarray,
                groups: np.ndarray) -> ensemble.StrokeEnsemble:
-        """`model` fitted on the clips and the shots; its temperature is fitted on the clips'
-        out-of-group predictions alone, so their probabilities keep their meaning."""
+        """`model` fitted on the clips and the shots (also a fold's fit in
+        `validation.grouped_cv`); its temperature is fitted on the clips' out-of-group
+        predictions alone, so their probabilities keep their meaning."""
         clips = np.arange(len(y) + len(self.shots.paths)) < len(y)
         return model.fit(*self.added(X, y), groups=self.added_groups(groups),
                          calibrate_on=clips)
-
-    def fit_with(self, model: ensemble.StrokeEnsemble, X: np.ndarray, y: np.ndarray,
-                 groups: np.ndarray) -> None:
-        """A cross-validation fold's fit (`validation.grouped_cv`'s `fit`), the shots added."""
-        self.fitted(model, X, y, groups)
 
     def summary(self) -> dict[str, Any]:
         return {"folder": self.folder, "n_shots": len(self.shots.paths),
