@@ -138,8 +138,6 @@ def agreement() -> dict:
 
 def foreground(config=None) -> dict:
     """IoU of our region-growing mask against MediaPipe's segmentation mask (threshold 0.5)."""
-    import cv2
-
     from tennis_coach.foreground import ForegroundConfig, RegionGrower, mask_iou
     from tennis_coach.pipeline import PRIME_FRAMES, landmark_joints
     from tennis_coach.pose.mediapipe_backend import BlazePose
@@ -268,7 +266,6 @@ def speed_ratio(clip: Path, repeats: int) -> dict:
 def region_growing_ms(clip: Path) -> float:
     """Median region-growing time per frame, seeded by the cached skeleton of the clip."""
     from tennis_coach.foreground import RegionGrower
-    from tennis_coach.pipeline import landmark_joints
     from tennis_coach.video import iter_frames
 
     frames = [f.image for f in iter_frames(clip)]
