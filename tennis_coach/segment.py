@@ -38,7 +38,6 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d, median_filter
-from scipy.signal import find_peaks, peak_prominences
 
 from tennis_coach.features import FeatureConfig, body_frame, contact_frame, prepare
 from tennis_coach.kinematics import MIN_GRADIENT_FRAMES, to_right_handed
@@ -287,6 +286,10 @@ def contact_frames(speed: np.ndarray, fps: float, config: SegmentConfig) -> np.n
     times higher or one is within `min_separation_s`. None in a clip shorter than
     `min_stroke_frames`.
     """
+    # imported here: scipy.signal takes 0.7 s to import, which `analyze` would spend before it
+    # starts the pose (`analysis._skeleton_and_models`) instead of beside it
+    from scipy.signal import find_peaks, peak_prominences
+
     if len(speed) < min_stroke_frames(fps, config):
         return np.array([], dtype=int)
     peaks, _ = find_peaks(speed, height=config.min_peak_speed)
